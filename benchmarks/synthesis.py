@@ -22,23 +22,31 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import numpy as np
 from _common import fmt, make_parser, median_time, print_header, require_dir, table
 
+from offline import metrics
+from offline.motion.body import body_frames
 from offline.motion.bvh import write_bvh
 from offline.motion.database import MotionDatabase
-from offline.music import analyze_music
+from offline.motion.features import motion_features
+from offline.music import MusicAnalysis, analyze_music
+from offline.synthesis.candidates import STRETCHES, make_slots, rhythm_scores
 from offline.synthesis.report import dance_metrics, random_dance
-from offline.synthesis.synthesize import synthesize
+from offline.synthesis.synthesize import SNAP_TOLERANCE_S, Dance, synthesize, time_map
 
 
 def quality(data: Path, cache: Path, n_pieces: int) -> None:
     db = MotionDatabase.build(data / "motion" / "cmu_salsa", cache_dir=cache, progress=False)
     rows = []
+    loss_rows = []
     checks = {"align": 0, "f": 0, "skate": 0, "jerk": 0}
     pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     for path in pieces:
         music = analyze_music(path)
-        ours = dance_metrics(synthesize(music, db, cache_dir=str(cache)), music, db)
+        dance = synthesize(music, db, cache_dir=str(cache))
+        ours = dance_metrics(dance, music, db)
+        loss_rows.append([path.stem, *hit_f_losses(dance, music, db)])
         base = dance_metrics(random_dance(music, db, seed=0), music, db)
         ratio = ours["beat_alignment_music_to_motion"] / max(
             base["beat_alignment_music_to_motion"], 1e-9
@@ -92,6 +100,71 @@ def quality(data: Path, cache: Path, n_pieces: int) -> None:
         f"{checks['jerk']}/{n}"
     )
     print("align: music -> motion beat alignment (sigma 50 ms); base: random pieces, same joins.\n")
+    print("Where the key-pose hit F is lost:")
+    print(
+        table(
+            ["piece", "oracle", "chosen", "planned F", "hit F", "kept far", "kept at seam"],
+            loss_rows,
+        )
+    )
+    print(
+        "oracle: per slot the best on-beat rhythm score of any clip, stretch and anchor (Eq. 22,\n"
+        "beat-weighted mean); chosen: the chosen pieces' scores; planned F: the clips' key-poses\n"
+        "mapped through the time warp, against the beats; hit F: key-poses re-detected on the\n"
+        "finished dance; kept: share of the key-poses snapped onto a beat that are re-detected\n"
+        "within 70 ms, farther than 0.25 s from a seam and nearer.\n"
+    )
+
+
+def hit_f_losses(dance: Dance, music: MusicAnalysis, db: MotionDatabase) -> list[str]:
+    """The hit F from the best possible rhythm score to the re-detected key-poses."""
+    beats = np.asarray(music.beats_s)
+    best, weights = [], []
+    for slot in make_slots(music):
+        rel = slot.beats_s - slot.start_s
+        if rel.size == 0:
+            continue
+        top = 0.0
+        for clip in db.clips:
+            keys = clip.features.keyposes_s
+            for st in STRETCHES:
+                anchors = keys - st * rel[0]
+                ok = (anchors >= 0) & (anchors + st * slot.duration_s <= clip.duration_s)
+                if ok.any():
+                    sc = rhythm_scores(anchors[ok], float(st), rel, keys, slot.duration_s)
+                    top = max(top, float(sc.max()))
+        best.append(top)
+        weights.append(rel.size)
+    planned = []
+    for cand, slot in zip(dance.chosen, dance.slots, strict=True):
+        keys = db.clips[cand.clip].features.keyposes_s
+        t = np.linspace(slot.start_s, slot.end_s, 4000)
+        tau = time_map(cand, slot, keys, t, tolerance_s=SNAP_TOLERANCE_S)
+        inside = keys[(keys >= tau[0]) & (keys < tau[-1])]
+        planned.extend(np.interp(inside, tau, t))
+    planned_s = np.asarray(planned)
+    found = motion_features(body_frames(dance.motion)).keyposes_s
+    snapped = planned_s[np.min(np.abs(planned_s[:, None] - beats[None, :]), axis=1) < 0.002]
+    dist = np.min(np.abs(snapped[:, None] - found[None, :]), axis=1)
+    seams = dance.seam_frames / dance.motion.fps
+    near = (
+        np.min(np.abs(snapped[:, None] - seams[None, :]), axis=1) < 0.25
+        if seams.size
+        else np.zeros(snapped.size, dtype=bool)
+    )
+    kept = dist <= metrics.WINDOW_S
+
+    def share(mask: np.ndarray) -> str:
+        return fmt(float(kept[mask].mean()), ".2f") if mask.any() else "-"
+
+    return [
+        fmt(float(np.average(best, weights=weights)), ".2f"),
+        fmt(float(np.mean([c.score for c in dance.chosen])), ".2f"),
+        fmt(metrics.hit_f_measure(beats, planned_s)[0], ".2f"),
+        fmt(metrics.hit_f_measure(beats, found)[0], ".2f"),
+        share(~near),
+        share(near),
+    ]
 
 
 def _scaled_library(src: Path, factor: int, out: Path) -> Path:
