@@ -328,6 +328,10 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("clip", metavar="CLIP", help="a .bvh file (or a CMU .amc beside its .asf)")
     mp.add_argument("--plot", metavar="PNG", required=True, help="the figure to write")
     mp.set_defaults(func=cmd_motion_plot)
+
+    from realtime_dance.stream_cli import add_commands
+
+    add_commands(sub, DEFAULT_MOTIONS)
     return parser
 
 

@@ -1,0 +1,490 @@
+"""The incremental segment picker: the motion graph extended one beat at a time (§6, online).
+
+The offline synthesis (``offline.synthesis``) chooses a whole dance at once; here the
+music arrives a beat at a time and the dance must be decided before it is seen. The unit
+is the motion graph's edge (``offline.synthesis.graph``): a *move* plays a clip from one
+key-pose node to its next key-pose, time-warped so that the next key-pose lands on a beat
+(§6.1's rhythm match, with the beat predicted rather than known), and a jump between
+clips follows an edge whose end and start postures are similar (Eq. 23-24).
+
+Schedule. When the tracker publishes beat ``b`` (at least a quarter second ahead), the
+picker
+
+1. *retimes* the move that is playing so that its closing key-pose lands on ``b``: from
+   the pose shown now to that key-pose, linearly in time (a speed change of a few per
+   cent at the moment of publication). If that would need a speed outside
+   [:data:`RETIME_MIN`, :data:`RETIME_MAX`] (a tempo jump, a re-anchored grid), another
+   key-pose of the clip is chosen, the one whose speed is closest to 1 (*re-anchor*);
+2. *commits* the move that starts at ``b``: from the closing node, continue the clip or
+   take an edge of the graph to another clip, to a node whose next key-pose is one beat
+   away at a stretch within [0.9, 1.1] (or two beats: half-time), whose motion intensity
+   (Eq. 6) is nearest to the running music intensity (Eq. 21; both mapped to quantiles,
+   since they live on different scales, as the histograms of Eq. 25 do), and that was
+   not played in the last :data:`REPEAT_S`. Its end is provisional (one period later)
+   until the next beat is published.
+
+Fallbacks, so that it never stalls: no candidate within the stretch range: the nearest
+stretch among all edges (``fallback="stretch"``); a node with no edge at all (a clip's
+last key-pose): the edge with the most similar posture (``"nearest"``); no beat (silence,
+before the lock): :meth:`Picker.extend_idle` keeps playing the clip at its own speed from
+key-pose to key-pose (``"idle"``).
+
+Poses (:meth:`Picker.sample`): each move maps music time linearly onto its clip; the
+root is turned about the vertical and moved so that a jump carries on where the previous
+clip stood (heading and position), and for :data:`BLEND_S` after a jump the pose is
+slerped from the previous clip, continued past its key-pose, to the new one with a
+quintic weight (zero first and second derivatives at both ends: C2).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from offline.errors import DanceError
+from offline.motion.database import MotionDatabase
+from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul, quat_slerp
+from offline.synthesis.candidates import STRETCHES
+from offline.synthesis.graph import MOVE_MIN, POSE_MIN, MotionGraph
+
+STRETCH_MIN: float = float(STRETCHES[0])
+"""Slowest stretch of a move (clip seconds per music second), as Eq. 22's range."""
+STRETCH_MAX: float = float(STRETCHES[-1])
+RETIME_MIN: float = 0.5
+"""Slowest speed a playing move may be retimed to before another key-pose is chosen."""
+RETIME_MAX: float = 2.0
+REPEAT_S: float = 8.0
+"""A node played within this many seconds is not chosen again (unless nothing else fits)."""
+BLEND_S: float = 0.2
+"""Length of the C2 blend after a jump between clips [s]."""
+STRETCH_WEIGHT: float = 2.0
+"""Cost per unit of |log stretch| in the choice (against |quantile difference| of intensity)."""
+CONTINUE_BONUS: float = 0.05
+"""Preference for playing on in the same clip (no blend needed)."""
+HISTORY_S: float = 12.0
+"""Moves ended longer ago than this are forgotten."""
+_UP = 1  # y is up in the file axes
+
+
+@dataclass
+class Move:
+    """One committed piece of the plan: music ``[start_s, end_s]`` shows clip ``[c0, c1]``.
+
+    Attributes
+    ----------
+    start_s, end_s : float [s]
+        Music (stream) time; ``end_s`` is where the closing key-pose lands.
+    clip : int
+    c0_s, c1_s : float [s]
+        Clip times at ``start_s`` and ``end_s`` (``c1_s`` is a key-pose).
+    node : int
+        Graph node of the closing key-pose.
+    beats : int
+        Beats it spans (1, or 2 for half-time).
+    kind : str
+        ``"continue"``, ``"jump"``, ``"stretch"``, ``"nearest"`` or ``"idle"``.
+    committed_at_s : float [s]
+    blend_from : int or None
+        Index (in :attr:`Picker.moves` numbering) of the move a jump blends out of.
+    place : (np.ndarray, np.ndarray, np.ndarray)
+        Root placement: yaw quaternion (4,), clip origin (3,), world origin (3,) [m].
+    """
+
+    start_s: float
+    end_s: float
+    clip: int
+    c0_s: float
+    c1_s: float
+    node: int
+    beats: int
+    kind: str
+    committed_at_s: float
+    blend_from: int | None
+    place: tuple[np.ndarray, np.ndarray, np.ndarray]
+    index: int = 0
+    beats_left: int = 1
+    # retiming: music time `pivot_s` shows clip time `pivot_c`; before it the original map
+    pivot_s: float | None = None
+    pivot_c: float = 0.0
+
+    @property
+    def stretch(self) -> float:
+        """Clip seconds per music second over the whole move."""
+        return (self.c1_s - self.c0_s) / max(self.end_s - self.start_s, 1e-9)
+
+    def clip_time(self, t_s: float) -> float:
+        """Clip time shown at music time ``t_s`` (extrapolated past either end)."""
+        if self.pivot_s is not None and t_s >= self.pivot_s:
+            span = max(self.end_s - self.pivot_s, 1e-9)
+            return self.pivot_c + (self.c1_s - self.pivot_c) * (t_s - self.pivot_s) / span
+        if self.pivot_s is not None:
+            span = max(self.pivot_s - self.start_s, 1e-9)
+            return self.c0_s + (self.pivot_c - self.c0_s) * (t_s - self.start_s) / span
+        return self.c0_s + self.stretch * (t_s - self.start_s)
+
+    def as_event(self) -> dict[str, object]:
+        """The ``--events`` record of this move (DESIGN.md §5)."""
+        return {
+            "type": "segment",
+            "t_s": round(self.start_s, 4),
+            "end_s": round(self.end_s, 4),
+            "clip": self.clip,
+            "clip_start_s": round(self.c0_s, 4),
+            "clip_end_s": round(self.c1_s, 4),
+            "stretch": round(self.stretch, 4),
+            "half_time": self.beats == 2,
+            "kind": self.kind,
+            "emitted_at_s": round(self.committed_at_s, 4),
+        }
+
+
+def _yaw(q: np.ndarray) -> float:
+    return float(2.0 * np.arctan2(q[_UP], q[3]))
+
+
+def _yaw_quat(angle: float) -> np.ndarray:
+    return np.array([0.0, np.sin(0.5 * angle), 0.0, np.cos(0.5 * angle)])
+
+
+def _smoothstep5(u: float) -> float:
+    u = min(1.0, max(0.0, u))
+    return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+class Picker:
+    """Plans the dance one beat ahead from a library and its motion graph.
+
+    Parameters
+    ----------
+    db : MotionDatabase
+        The library; clips with another joint layout than the first are not used.
+    graph : MotionGraph
+        ``offline.synthesis.graph.build_graph(db)``.
+    """
+
+    def __init__(self, db: MotionDatabase, graph: MotionGraph) -> None:
+        if not db.clips:
+            raise DanceError(f"the motion library {str(db.folder)!r} has no usable clip")
+        self.db = db
+        self.graph = graph
+        first = db.clips[0].motion.skeleton
+        self.skeleton: Skeleton = first
+        usable = np.array([c.motion.skeleton.names == first.names for c in db.clips])
+        nc = graph.node_clip
+        n = nc.size
+        same_next = np.zeros(n, dtype=bool)
+        same_next[:-1] = nc[1:] == nc[:-1]
+        self._next = np.where(same_next, np.arange(n) + 1, -1)
+        t = graph.node_time_s
+        self._gap = np.where(same_next, np.roll(t, -1) - t, np.inf)  # to the next key-pose [s]
+        # Eq. 6 per node: the intensity of the interval it opens
+        inten = np.zeros(n)
+        pos = 0
+        for c in db.clips:
+            k = c.features.keyposes.size
+            inten[pos : pos + k - 1] = c.features.interval_intensity[: max(0, k - 1)]
+            if k:
+                inten[pos + k - 1] = inten[pos + k - 2] if k > 1 else 0.0
+            pos += k
+        self._intensity = inten
+        self._usable = usable[nc] & same_next
+        self._edges = (graph.pose >= POSE_MIN) & (graph.move >= MOVE_MIN)
+        np.fill_diagonal(self._edges, False)
+        sorted_int = np.sort(inten[self._usable]) if self._usable.any() else np.sort(inten)
+        self._int_sorted = sorted_int
+        self._quantile = np.searchsorted(sorted_int, inten) / max(1, sorted_int.size)
+        if not self._usable.any():
+            raise DanceError(
+                f"the motion library {str(db.folder)!r} has no clip with two key-poses to "
+                "move between; add longer or livelier clips"
+            )
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the plan; the next move starts from the library's first usable node."""
+        self.moves: deque[Move] = deque()
+        self._count = 0
+        self._played: deque[tuple[float, int]] = deque()
+        self._music_history: list[float] = []
+        self.fallbacks: dict[str, int] = {}
+
+    @property
+    def plan_end_s(self) -> float:
+        """Music time up to which the dance is planned [s] (``-inf`` before the first move)."""
+        return self.moves[-1].end_s if self.moves else -np.inf
+
+    def _music_quantile(self, value: float | None) -> float:
+        if value is None or not np.isfinite(value):
+            return 0.5
+        hist = self._music_history
+        hist.append(float(value))
+        if len(hist) > 512:
+            del hist[: len(hist) - 512]
+        if len(hist) < 4:
+            return 0.5
+        return float(np.mean(np.asarray(hist) < value) + 0.5 * np.mean(np.asarray(hist) == value))
+
+    def _recent(self, now_s: float) -> set[int]:
+        while self._played and self._played[0][0] < now_s - REPEAT_S:
+            self._played.popleft()
+        return {node for _, node in self._played}
+
+    def _forget(self, now_s: float) -> None:
+        while len(self.moves) > 2 and self.moves[1].end_s < now_s - HISTORY_S:
+            self.moves.popleft()
+
+    # ------------------------------------------------------------------ planning
+    def _choose(
+        self, node: int | None, period_s: float, quantile: float, now_s: float
+    ) -> tuple[int, int, float, str]:
+        """(start node, beats, stretch, kind) of the next move from closing node ``node``."""
+        recent = self._recent(now_s)
+        if node is None:
+            cands = np.flatnonzero(self._usable)
+            kinds = np.full(cands.size, 1)  # jump-like start
+        else:
+            nxt_ok = self._usable[node]
+            row = self._edges[node] & self._usable
+            cands = np.flatnonzero(row)
+            kinds = np.ones(cands.size, dtype=int)
+            if nxt_ok:
+                cands = np.concatenate([[node], cands])
+                kinds = np.concatenate([[0], kinds])
+        if cands.size == 0:
+            assert node is not None
+            # a dead end with no edge: the most similar posture anywhere
+            sim = np.where(self._usable, self.graph.pose[node], -np.inf)
+            nearest = int(np.argmax(sim))
+            return nearest, 1, float(self._gap[nearest] / period_s), "nearest"
+        gap = self._gap[cands]
+        best_cost = np.inf
+        best: tuple[int, int, float, str] = (int(cands[0]), 1, 1.0, "jump")
+        for beats in (1, 2):
+            s = gap / (beats * period_s)
+            ok = (s >= STRETCH_MIN) & (s <= STRETCH_MAX)
+            cost = (
+                np.abs(self._quantile[cands] - quantile)
+                + STRETCH_WEIGHT * np.abs(np.log(s))
+                + np.where(kinds == 0, -CONTINUE_BONUS, 0.0)
+                + np.where(np.isin(cands, list(recent)), 1.0, 0.0)
+                + (0.1 if beats == 2 else 0.0)
+            )
+            cost = np.where(ok, cost, np.inf)
+            i = int(np.argmin(cost))
+            if cost[i] < best_cost:
+                best_cost = float(cost[i])
+                kind = "continue" if kinds[i] == 0 else "jump"
+                best = (int(cands[i]), beats, float(s[i]), kind)
+        if np.isfinite(best_cost):
+            return best
+        # nothing within [0.9, 1.1]: the nearest stretch (a tempo far from the library's)
+        s1 = gap / period_s
+        s2 = gap / (2 * period_s)
+        d1, d2 = np.abs(np.log(s1)), np.abs(np.log(s2))
+        i1, i2 = int(np.argmin(d1)), int(np.argmin(d2))
+        if d1[i1] <= d2[i2]:
+            return int(cands[i1]), 1, float(s1[i1]), "stretch"
+        return int(cands[i2]), 2, float(s2[i2]), "stretch"
+
+    def _placement(
+        self, prev: Move | None, clip: int, c0_s: float, at_s: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Yaw and origins so that ``clip`` at ``c0_s`` stands where ``prev`` is at ``at_s``."""
+        motion = self.db.clips[clip].motion
+        one = motion.sample(np.array([c0_s]))
+        root_c, q_c = one.root_positions[0], one.rotations[0, 0]
+        if prev is None:
+            origin_w = root_c.copy()
+            origin_w[_UP] = 0.0
+            return _yaw_quat(0.0), root_c, origin_w
+        root_w, q_w = self._root_of(prev, at_s)
+        turn = _yaw(q_w) - _yaw(q_c)
+        origin_w = root_w.copy()
+        return _yaw_quat(turn), root_c, origin_w
+
+    def _root_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Placed root position (3,) and root rotation (4,) of ``move`` at music time ``t_s``."""
+        motion = self.db.clips[move.clip].motion
+        c = float(np.clip(move.clip_time(t_s), 0.0, motion.duration_s))
+        one = motion.sample(np.array([c]))
+        yaw, oc, ow = move.place
+        root = ow + quat_apply(yaw, one.root_positions[0] - oc)
+        root[_UP] = one.root_positions[0, _UP]
+        return root, quat_mul(yaw, one.rotations[0, 0])
+
+    def _commit(
+        self,
+        start_s: float,
+        period_s: float,
+        quantile: float,
+        now_s: float,
+        *,
+        idle: bool = False,
+    ) -> Move:
+        prev = self.moves[-1] if self.moves else None
+        node = prev.node if prev is not None else None
+        if idle:
+            if node is not None and self._usable[node]:
+                start, beats, s, kind = node, 1, 1.0, "idle"
+            else:
+                start, beats, s, kind = self._choose(node, period_s, 0.0, now_s)
+                s, kind = 1.0, "idle"
+        else:
+            start, beats, s, kind = self._choose(node, period_s, quantile, now_s)
+        end_node = int(self._next[start])
+        clip = int(self.graph.node_clip[start])
+        c0 = float(self.graph.node_time_s[start])
+        c1 = float(self.graph.node_time_s[end_node])
+        duration = (c1 - c0) / s
+        jump = prev is None or start != prev.node
+        place = (
+            prev.place
+            if prev is not None and not jump
+            else self._placement(prev, clip, c0, start_s)
+        )
+        move = Move(
+            start_s=start_s,
+            end_s=start_s + duration,
+            clip=clip,
+            c0_s=c0,
+            c1_s=c1,
+            node=end_node,
+            beats=beats,
+            kind=kind,
+            committed_at_s=now_s,
+            blend_from=(prev.index if prev is not None and jump else None),
+            place=place,
+            index=self._count,
+            beats_left=beats,
+        )
+        self._count += 1
+        self.moves.append(move)
+        self._played.append((start_s, start))
+        self.fallbacks[kind] = self.fallbacks.get(kind, 0) + 1
+        self._forget(now_s)
+        return move
+
+    def _retime(self, move: Move, beat_s: float, now_s: float) -> None:
+        """Make ``move``'s closing key-pose land on ``beat_s`` (see the module notes)."""
+        pivot = max(now_s, move.start_s)
+        if beat_s <= pivot + 1e-3:
+            return
+        c_now = move.clip_time(pivot)
+        speed = (move.c1_s - c_now) / (beat_s - pivot)
+        if not RETIME_MIN <= speed <= RETIME_MAX:
+            # re-anchor: the key-pose of this clip whose speed is closest to 1
+            clip_nodes = np.flatnonzero(self.graph.node_clip == move.clip)
+            times = self.graph.node_time_s[clip_nodes]
+            ahead = times > c_now + 1e-3
+            if not ahead.any():
+                return
+            speeds = (times[ahead] - c_now) / (beat_s - pivot)
+            j = int(np.argmin(np.abs(np.log(speeds))))
+            if not RETIME_MIN <= speeds[j] <= RETIME_MAX:
+                return
+            move.node = int(clip_nodes[ahead][j])
+            move.c1_s = float(times[ahead][j])
+            move.kind = move.kind + "+reanchor"
+            self.fallbacks["reanchor"] = self.fallbacks.get("reanchor", 0) + 1
+        move.pivot_c = c_now
+        move.pivot_s = pivot
+        move.end_s = beat_s
+
+    def on_beat(
+        self, beat_s: float, period_s: float, music_intensity: float | None, now_s: float
+    ) -> Move | None:
+        """A beat was published: land the playing move on it and commit the next one.
+
+        Parameters
+        ----------
+        beat_s : float [s]
+            The predicted beat (stream time).
+        period_s : float [s]
+            The beat period at publication.
+        music_intensity : float or None
+            Running music intensity (Eq. 21) now.
+        now_s : float [s]
+            Stream time now (what is being shown).
+
+        Returns
+        -------
+        Move or None
+            The move committed to start at ``beat_s``; None when the beat is a half-time
+            move's middle beat or already past.
+        """
+        quantile = self._music_quantile(music_intensity)
+        if beat_s <= now_s:
+            return None  # too late to land anything on it (after a stall)
+        if not self.moves:
+            return self._commit(beat_s, period_s, quantile, now_s)
+        last = self.moves[-1]
+        if last.beats_left > 1 and last.end_s > beat_s + 0.5 * period_s:
+            # the middle beat of a half-time move: keep its end one period later
+            last.beats_left -= 1
+            self._retime(last, beat_s + period_s, now_s)
+            return None
+        if last.end_s < now_s:
+            # the plan ran out (a late beat, silence): start afresh at the beat
+            return self._commit(beat_s, period_s, quantile, now_s)
+        self._retime(last, beat_s, now_s)
+        return self._commit(last.end_s, period_s, quantile, now_s)
+
+    def extend_idle(self, now_s: float, horizon_s: float, period_s: float = 0.5) -> list[Move]:
+        """Keep the plan ``horizon_s`` ahead of ``now_s`` without beats (the idle fallback)."""
+        out: list[Move] = []
+        while self.plan_end_s < now_s + horizon_s:
+            start = max(self.plan_end_s, now_s) if self.moves else now_s
+            out.append(self._commit(start, period_s, 0.0, now_s, idle=True))
+        return out
+
+    # ------------------------------------------------------------------ poses
+    def _move_at(self, t_s: float) -> Move | None:
+        found = None
+        for m in reversed(self.moves):
+            if m.start_s <= t_s:
+                found = m
+                break
+        return found if found is not None else (self.moves[0] if self.moves else None)
+
+    def _pose_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        motion = self.db.clips[move.clip].motion
+        c = float(np.clip(move.clip_time(t_s), 0.0, motion.duration_s))
+        one = motion.sample(np.array([c]))
+        yaw, oc, ow = move.place
+        root = ow + quat_apply(yaw, one.root_positions[0] - oc)
+        root[_UP] = one.root_positions[0, _UP]
+        rot = one.rotations[0].copy()
+        rot[0] = quat_mul(yaw, rot[0])
+        return root, rot
+
+    def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The planned pose at music time ``t_s``: root position (3,) [m], rotations (J, 4).
+
+        None before anything is planned.
+        """
+        move = self._move_at(t_s)
+        if move is None:
+            return None
+        root, rot = self._pose_of(move, t_s)
+        if move.blend_from is not None and t_s < move.start_s + BLEND_S:
+            prev = next((m for m in self.moves if m.index == move.blend_from), None)
+            if prev is not None:
+                w = _smoothstep5((t_s - move.start_s) / BLEND_S)
+                root_p, rot_p = self._pose_of(prev, t_s)
+                root = (1.0 - w) * root_p + w * root
+                rot = quat_slerp(rot_p, rot, np.full((rot.shape[0], 1), w))
+        return root, rot
+
+    def sample_motion(self, times_s: np.ndarray, fps: float) -> Motion:
+        """The planned dance at ``times_s`` as a Motion (tests, offline rendering)."""
+        roots, rots = [], []
+        for t in np.asarray(times_s, dtype=np.float64):
+            pose = self.sample(float(t))
+            if pose is None:
+                raise DanceError("nothing is planned yet")
+            roots.append(pose[0])
+            rots.append(pose[1])
+        return Motion(self.skeleton, fps, np.array(roots), np.array(rots), name="stream")

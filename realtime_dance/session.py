@@ -1,0 +1,283 @@
+"""The streaming session: a source feeds the ring, the analysis loop drains it (DESIGN.md §4).
+
+One loop serves every mode: ``dance play`` (a file through the output device, the exact
+samples played feeding the analysis), ``--no-audio-out`` (paced by the wall clock),
+``--fast`` (a simulated clock, as fast as the CPU goes) and ``dance live`` (a capture
+device). Each pass drains *everything* pending in the ring, so after a stall the loop
+catches up in one go; beats are published by the tracker with their stream times, and
+the picker commits a move per beat. Key-poses are reported as they are played: when the
+audio clock passes the (last retimed) end of a move.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from offline.fileio import atomic_output, check_output_path
+from realtime_dance.audio_io import AudioSource, SimulatedFeeder
+from realtime_dance.picker import Picker
+from realtime_dance.stream.analysis import StreamAnalyzer
+from realtime_dance.stream.ring import RingBuffer
+
+RING_S: float = 4.0
+"""Ring capacity [s]: how long the analysis may stall before audio is lost."""
+FAST_BLOCK_S: float = 0.16
+"""Audio fed per pass with ``--fast`` [s]."""
+IDLE_HORIZON_S: float = 0.3
+"""Without beats, the plan is kept this far ahead of the clock [s]."""
+POLL_S: float = 0.005
+"""Sleep between passes of the real-time loop [s]."""
+
+
+def rss_mb() -> float:
+    """Resident set size of this process now [MB] (Linux ``/proc``; peak RSS elsewhere)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+        return pages * resource.getpagesize() / 1e6
+    except OSError:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+
+
+@dataclass
+class SessionStats:
+    """What a session did; printed at the end and used by the benchmark."""
+
+    beats: int = 0
+    moves: int = 0
+    keyposes: int = 0
+    audio_s: float = 0.0
+    wall_s: float = 0.0
+    leads_s: list[float] = field(default_factory=list)
+    hop_costs_s: list[float] = field(default_factory=list)
+    pick_costs_s: list[float] = field(default_factory=list)
+    fallbacks: dict[str, int] = field(default_factory=dict)
+    dropped_frames: int = 0
+    rss_start_mb: float = 0.0
+    rss_end_mb: float = 0.0
+    tempo_bpm: float | None = None
+
+    def summary(self) -> str:
+        """A few lines for the terminal."""
+        lead = f"{np.median(self.leads_s):.3f} s" if self.leads_s else "-"
+        tempo = f"{self.tempo_bpm:.1f} BPM" if self.tempo_bpm else "no tempo"
+        kinds = ", ".join(f"{k} {v}" for k, v in sorted(self.fallbacks.items()))
+        return (
+            f"{self.audio_s:.1f} s of audio in {self.wall_s:.1f} s: {tempo}, {self.beats} beats "
+            f"(median lead {lead}), {self.moves} moves ({kinds}), {self.keyposes} key-poses"
+            + (f", {self.dropped_frames} frames lost" if self.dropped_frames else "")
+        )
+
+
+class EventLog:
+    """``--events`` JSONL (DESIGN.md §5), written to a temporary file and moved into place
+    when the session ends, so a session that fails to start leaves nothing behind."""
+
+    def __init__(self, path: str | None) -> None:
+        self.path = path
+        self._ctx: Any = None
+        self._fh: IO[str] | None = None
+        if path is not None and path != "-":
+            check_output_path(path, what="events file")
+
+    def __enter__(self) -> EventLog:
+        if self.path == "-":
+            self._fh = sys.stdout
+        elif self.path is not None:
+            self._ctx = atomic_output(Path(self.path), what="events file")
+            tmp = self._ctx.__enter__()
+            self._fh = open(tmp, "w", encoding="utf-8")
+        return self
+
+    def write(self, record: dict[str, Any]) -> None:
+        """One event."""
+        if self._fh is not None:
+            self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
+
+    def __exit__(self, *exc: object) -> None:
+        if self._fh is not None and self._fh is not sys.stdout:
+            self._fh.close()
+        if self._ctx is not None:
+            # keep what the session produced, also when a device failed mid-way
+            self._ctx.__exit__(None, None, None)
+
+
+def run_session(
+    source: AudioSource,
+    picker: Picker,
+    *,
+    events: EventLog,
+    fast: bool = False,
+    stall: tuple[float, float] | None = None,
+    on_frame: Callable[[float], None] | None = None,
+    max_audio_s: float | None = None,
+    check: Callable[[], None] | None = None,
+    collect_costs: bool = False,
+) -> SessionStats:
+    """Drive the analysis and the picker from ``source`` until it is finished.
+
+    Parameters
+    ----------
+    source : AudioSource
+        Writes into ``source.ring``; a :class:`SimulatedFeeder` is fed by this loop.
+    picker : Picker
+    events : EventLog
+    fast : bool
+        The source is simulated; no sleeping.
+    stall : (at_s, length_s), optional
+        Sleep ``length_s`` once when the clock passes ``at_s`` (the stall test).
+    on_frame : callable(clock_s), optional
+        Called once per pass (the renderer hooks in here).
+    max_audio_s : float, optional
+        Stop after this much audio (``dance live --duration``).
+    check : callable, optional
+        Raises when the device has failed (``CaptureStream.check``).
+    collect_costs : bool
+        Record the cost of every hop and every picker decision (benchmarks).
+    """
+    sr = source.samplerate
+    ring = source.ring
+    analyzer = StreamAnalyzer(sr)
+    stats = SessionStats(rss_start_mb=rss_mb())
+    chunk = np.zeros((max(1, round(sr * 0.25)), ring.channels), dtype=np.float32)
+    fast_block = max(1, round(FAST_BLOCK_S * sr))
+    fed = 0  # stream position the analysis has seen [frames]
+    emitted_keyposes = -1  # index of the last move whose key-pose was reported
+    stalled = stall is None
+    t_wall = time.perf_counter()
+    hop_s = analyzer.cqt.hop_length / sr
+
+    def clock() -> float:
+        return source.clock_s()
+
+    def drain() -> None:
+        nonlocal fed
+        while True:
+            start, n = ring.read_into(chunk)
+            if n == 0:
+                return
+            if start > fed:  # frames were lost while we stalled: keep the time base
+                analyzer.push(np.zeros(start - fed, dtype=np.float32))
+                fed = start
+            mono = chunk[:n, 0] if ring.channels == 1 else chunk[:n].mean(axis=1)
+            t0 = time.perf_counter()
+            beats = analyzer.push(mono)
+            if collect_costs:
+                hops = max(1, round(n / (hop_s * sr)))
+                stats.hop_costs_s.extend([(time.perf_counter() - t0) / hops] * hops)
+            fed += n
+            now = clock()
+            for beat in beats:
+                # simulated: the tracker's own stream time; real time: when we got to it
+                emitted = beat.emitted_at_s if fast else max(beat.emitted_at_s, now)
+                stats.beats += 1
+                stats.leads_s.append(beat.t_s - emitted)
+                events.write(
+                    {
+                        "type": "beat",
+                        "t_s": round(beat.t_s, 4),
+                        "emitted_at_s": round(emitted, 4),
+                        "bpm": round(beat.bpm, 2),
+                        "index": beat.index,
+                        "reanchored": beat.reanchored,
+                    }
+                )
+                t1 = time.perf_counter()
+                move = picker.on_beat(beat.t_s, beat.period_s, analyzer.intensity.value(), emitted)
+                if collect_costs:
+                    stats.pick_costs_s.append(time.perf_counter() - t1)
+                if move is not None:
+                    stats.moves += 1
+                    events.write(move.as_event())
+
+    def report_keyposes(now: float) -> None:
+        nonlocal emitted_keyposes
+        for move in list(picker.moves):
+            if move.index > emitted_keyposes and move.end_s <= now:
+                emitted_keyposes = move.index
+                stats.keyposes += 1
+                events.write(
+                    {
+                        "type": "keypose",
+                        "t_s": round(move.end_s, 4),
+                        "clip": move.clip,
+                        "kind": move.kind,
+                    }
+                )
+
+    source.start()
+    try:
+        while True:
+            if fast:
+                assert isinstance(source, SimulatedFeeder)
+                source.feed(fast_block)
+            elif not stalled and stall is not None and clock() >= stall[0]:
+                stalled = True
+                time.sleep(stall[1])
+            if check is not None:
+                check()
+            drain()
+            now = clock() if not fast else fed / sr
+            if picker.plan_end_s < now + 0.05:
+                for move in picker.extend_idle(now, IDLE_HORIZON_S):
+                    stats.moves += 1
+                    events.write(move.as_event())
+            report_keyposes(now)
+            if on_frame is not None:
+                on_frame(now)
+            if max_audio_s is not None and now >= max_audio_s:
+                break
+            if source.finished.is_set() and ring.available == 0:
+                break
+            if not fast:
+                time.sleep(POLL_S)
+    finally:
+        source.stop()
+    drain()
+    stats.audio_s = fed / sr
+    report_keyposes(stats.audio_s)
+    stats.wall_s = time.perf_counter() - t_wall
+    stats.fallbacks = dict(picker.fallbacks)
+    stats.dropped_frames = ring.dropped_frames
+    stats.rss_end_mb = rss_mb()
+    stats.tempo_bpm = analyzer.tracker.tempo_bpm
+    return stats
+
+
+class LoopedFeeder(SimulatedFeeder):
+    """:class:`SimulatedFeeder` over ``loops`` back-to-back copies of ``y``, without copying it
+    (an hour of 44.1 kHz audio would be 635 MB): for the long-run memory check."""
+
+    def __init__(self, y: np.ndarray, ring: RingBuffer, *, samplerate: int, loops: int = 1):
+        super().__init__(y, ring, samplerate=samplerate)
+        self.loops = max(1, int(loops))
+        self._total = self.y.shape[0] * self.loops
+        if self._total:
+            self.finished.clear()
+
+    def _feed(self, n_frames: int) -> int:
+        n_y = self.y.shape[0]
+        done = 0
+        while done < n_frames and self._frames < self._total:
+            pos = self._frames % n_y
+            take = min(n_frames - done, n_y - pos, self._total - self._frames)
+            self.ring.write(self.y[pos : pos + take])
+            self._frames += take
+            done += take
+        if self._frames >= self._total:
+            self.finished.set()
+        return done
+
+
+def make_ring(samplerate: int, channels: int) -> RingBuffer:
+    """The ring a session's source writes into (:data:`RING_S` of audio)."""
+    return RingBuffer(round(RING_S * samplerate), channels=channels)
