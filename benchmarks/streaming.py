@@ -161,9 +161,10 @@ def hour(data: Path, motions: Path, cache: Path) -> None:
     y, sr = load_audio(path, sr=None)
     loops = int(np.ceil(3600 / (len(y) / sr)))
     t0 = time.perf_counter()
+    cmd = [*DANCE, "play", str(path), "--headless", "--fast", "--loop", str(loops)]
+    cmd += ["--motions", str(motions), "--cache", str(cache)]
     out = subprocess.run(
-        [*DANCE, "play", str(path), "--headless", "--fast", "--loop", str(loops), "--motions"]
-        + [str(motions), "--cache", str(cache)],
+        cmd,
         check=True,
         capture_output=True,
         text=True,
