@@ -193,15 +193,17 @@ class OnlineBeatTracker:
         self.n_frames += 1
         if level < SILENCE_LEVEL:
             self._quiet += 1
-            if self._quiet >= self._silence and self._active:
+            if self._quiet >= self._silence:
+                # a silence: the beats stop, and the grid is re-anchored when sound returns
                 self._active = 0
                 self.last_beat = None
                 self.next_beat = None
+                return None
         else:
             self._quiet = 0
-            self._active += 1
-        if self._active == 0:
-            return None
+        if self._active == 0 and level < SILENCE_LEVEL:
+            return None  # nothing heard yet
+        self._active += 1  # frames since the sound (re)started, short gaps included
         if self._active >= self._min_tempo and self._active % self._tempo_every == 0:
             self._update_tempo()
         if self.period is None or self._active < min(self._relock, self._min_tempo):

@@ -83,7 +83,7 @@ class SlidingCQT:
             raise ParameterError(f"n_fft={self.n_fft} must be in 1..{self.n_window}")
         freqs = np.fft.rfftfreq(self.n_fft, 1.0 / sr)
         # the band the offline analysis sees at 22.05 kHz: above C6, below 11.025 kHz
-        self._band = np.flatnonzero((freqs >= PERCUSSIVE_FMIN_HZ) & (freqs < REFERENCE_SR / 2))
+        self._band = np.flatnonzero((freqs >= PERCUSSIVE_FMIN_HZ) & (freqs <= REFERENCE_SR / 2))
         self._hann = np.hanning(self.n_fft).astype(np.float32)
         k = self.kernels.n_bins
         self._basis = np.ascontiguousarray(self.kernels.basis)

@@ -1,0 +1,305 @@
+"""The streaming analysis: sliding CQT, online onset, online beat tracker (issue 5).
+
+Each component gets the four-part equivalence test (STYLE.md, after madmom): the whole
+signal at once = hop by hop = random block sizes = a second run after ``reset()``; and
+without ``reset()`` the second run differs. The CQT and the onset parts also equal the
+offline whole-file functions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from offline import cqt as offline_cqt
+from offline import rhythm
+from offline.errors import ParameterError
+from offline.metrics import hit_f_measure
+from offline.signals import click_track, drum_pattern
+from realtime_dance.stream.analysis import StreamAnalyzer
+from realtime_dance.stream.beats import MIN_LEAD_S, OnlineBeatTracker
+from realtime_dance.stream.cqt import SlidingCQT
+from realtime_dance.stream.onset import OnlineOnset
+from realtime_dance.stream.ring import RingBuffer
+
+SR = 22050
+
+
+def _blocks(n: int, rng: np.random.Generator, *, high: int = 1500) -> list[tuple[int, int]]:
+    out, a = [], 0
+    while a < n:
+        b = min(n, a + int(rng.integers(1, high)))
+        out.append((a, b))
+        a = b
+    return out
+
+
+def _sliding_frames(sc: SlidingCQT, y: np.ndarray, blocks: list[tuple[int, int]]) -> np.ndarray:
+    frames = []
+    for a, b in blocks:
+        n = sc.push(y[a:b])
+        frames.append(sc.frames[:n].copy())
+    n = sc.flush()
+    frames.append(sc.frames[:n].copy())
+    return np.concatenate(frames)
+
+
+# ---------------------------------------------------------------- ring buffer
+
+
+def test_ring_buffer_wraps_and_reports_positions() -> None:
+    ring = RingBuffer(10, channels=2)
+    data = np.arange(40, dtype=np.float32).reshape(20, 2)
+    out = np.zeros((4, 2), dtype=np.float32)
+    got = []
+    for k in range(0, 20, 3):
+        ring.write(data[k : k + 3])
+        start, n = ring.read_into(out)
+        got.append((start, out[:n].copy()))
+    assert [s for s, _ in got] == [0, 3, 6, 9, 12, 15, 18]
+    np.testing.assert_array_equal(np.concatenate([g for _, g in got]), data)
+    assert ring.dropped_frames == 0
+
+
+def test_ring_buffer_overflow_drops_the_oldest() -> None:
+    ring = RingBuffer(8, channels=1)
+    ring.write(np.arange(20, dtype=np.float32).reshape(-1, 1))
+    out = np.zeros((16, 1), dtype=np.float32)
+    start, n = ring.read_into(out)
+    assert (start, n) == (12, 8)
+    np.testing.assert_array_equal(out[:n, 0], np.arange(12, 20))
+    assert ring.dropped_frames == 12
+
+
+def test_ring_buffer_write_does_not_allocate() -> None:
+    import tracemalloc
+
+    ring = RingBuffer(4410, channels=2)
+    block = np.ones((441, 2), dtype=np.float32)
+    ring.write(block)
+    tracemalloc.start()
+    before = tracemalloc.take_snapshot()
+    for _ in range(500):
+        ring.write(block)
+    after = tracemalloc.take_snapshot()
+    tracemalloc.stop()
+    grown = sum(s.size_diff for s in after.compare_to(before, "filename") if s.size_diff > 0)
+    assert grown < 4096  # a 441 x 2 float32 copy per call would be 1.7 MB
+
+
+# ---------------------------------------------------------------- sliding CQT
+
+
+@pytest.fixture(scope="module")
+def song() -> np.ndarray:
+    y, _ = drum_pattern(120, 6.0, sr=SR, phase_s=0.13, rng=np.random.default_rng(5))
+    tone = 0.2 * np.sin(2 * np.pi * 330 * np.arange(y.size) / SR).astype(np.float32)
+    return (y + tone).astype(np.float32)
+
+
+def test_sliding_cqt_equals_offline_cqt(song: np.ndarray) -> None:
+    sc = SlidingCQT(SR, max_frames=2048)
+    online = _sliding_frames(sc, song, [(0, song.size)])
+    offline = offline_cqt.cqt(song, sr=SR, hop_length=sc.hop_length)
+    assert online.shape == offline.shape
+    np.testing.assert_allclose(online, offline, rtol=1e-5, atol=1e-5 * float(offline.max()))
+
+
+def test_sliding_cqt_four_part_equivalence(song: np.ndarray, rng: np.random.Generator) -> None:
+    sc = SlidingCQT(SR, max_frames=2048)
+    hop = sc.hop_length
+    whole = _sliding_frames(sc, song, [(0, song.size)])
+    sc.reset()
+    by_hop = _sliding_frames(
+        sc, song, [(a, min(a + hop, song.size)) for a in range(0, song.size, hop)]
+    )
+    sc.reset()
+    random = _sliding_frames(sc, song, _blocks(song.size, rng))
+    sc.reset()
+    again = _sliding_frames(sc, song, [(0, song.size)])
+    np.testing.assert_array_equal(whole, by_hop)
+    np.testing.assert_array_equal(whole, random)
+    np.testing.assert_array_equal(whole, again)
+    # without reset the window still holds the last run's tail, and the count goes on
+    sc2 = SlidingCQT(SR, max_frames=2048)
+    sc2.push(song)
+    n = sc2.push(song)
+    assert not np.allclose(sc2.frames[:n], whole[:n])
+
+
+def test_sliding_cqt_rejects_oversized_blocks() -> None:
+    sc = SlidingCQT(SR, max_frames=4)
+    with pytest.raises(ParameterError, match="max_frames"):
+        sc.push(np.zeros(SR, dtype=np.float32))
+
+
+# ---------------------------------------------------------------- online onset
+
+
+def _online_onset(
+    y: np.ndarray, blocks: list[tuple[int, int]], onset: OnlineOnset, sc: SlidingCQT
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    D, tonal, perc = [], [], []
+    for a, b in [*blocks, (-1, -1)]:
+        n = sc.push(y[a:b]) if a >= 0 else sc.flush()
+        for i in range(n):
+            d = onset.push(sc.frames[i], sc.percussive[i])
+            if d is not None:
+                D.append(d)
+                tonal.append(onset.tonal)
+                perc.append(onset.percussive_flux)
+    return np.array(D), np.array(tonal), np.array(perc)
+
+
+def test_online_onset_parts_equal_offline(song: np.ndarray) -> None:
+    """With the file's peaks as fixed references, Eq. 17-18 and the flux match offline."""
+    sc = SlidingCQT(SR, max_frames=2048)
+    X = offline_cqt.cqt(song, sr=SR, hop_length=sc.hop_length)
+    band = np.fft.rfftfreq(sc.n_fft, 1.0 / SR) >= rhythm.PERCUSSIVE_FMIN_HZ
+    # the offline flux normalises by the maximum of the band magnitudes: recompute it
+    frames, percs = [], []
+    for a in range(0, song.size, 4096):
+        n = sc.push(song[a : a + 4096])
+        frames.append(sc.frames[:n].copy())
+        percs.append(sc.percussive[:n].copy())
+    n = sc.flush()
+    percs.append(sc.percussive[:n].copy())
+    P = np.concatenate(percs)
+    assert P.shape[1] == int(band.sum())
+    sc.reset()
+    onset = OnlineOnset(X.shape[1], fps=sc.fps, reference=(float(X.max()), float(P.max())))
+    _, tonal, perc = _online_onset(song, [(0, song.size)], onset, sc)
+    want_tonal = rhythm.onset_components(rhythm.compress(X)).sum(axis=1)
+    want_perc = rhythm.percussive_flux(song, sr=SR, hop_length=sc.hop_length, n_fft=sc.n_fft)
+    m = tonal.size
+    np.testing.assert_allclose(tonal, want_tonal[:m], rtol=1e-4, atol=1e-3)
+    np.testing.assert_allclose(perc, want_perc[:m], rtol=1e-4, atol=1e-3)
+    # the online envelope is one hop behind: all but the last frame are out
+    assert m == X.shape[0] - 1
+
+
+def test_online_onset_four_part_equivalence(song: np.ndarray, rng: np.random.Generator) -> None:
+    sc = SlidingCQT(SR, max_frames=2048)
+    onset = OnlineOnset(sc.kernels.n_bins, fps=sc.fps)
+    whole = _online_onset(song, [(0, song.size)], onset, sc)[0]
+    sc.reset()
+    onset.reset()
+    hop = sc.hop_length
+    by_hop = _online_onset(song, [(a, a + hop) for a in range(0, song.size, hop)], onset, sc)[0]
+    sc.reset()
+    onset.reset()
+    random = _online_onset(song, _blocks(song.size, rng), onset, sc)[0]
+    sc.reset()
+    onset.reset()
+    again = _online_onset(song, [(0, song.size)], onset, sc)[0]
+    np.testing.assert_array_equal(whole, by_hop)
+    np.testing.assert_array_equal(whole, random)
+    np.testing.assert_array_equal(whole, again)
+    sc.reset()  # the CQT restarts, the onset keeps its running peaks, means and frames
+    stale = _online_onset(song, [(0, song.size)], onset, sc)[0]
+    assert not np.allclose(stale[: whole.size], whole)
+
+
+def test_online_onset_peaks_at_the_clicks() -> None:
+    y, beats = click_track(120, 5.0, sr=SR, phase_s=0.25)
+    an = StreamAnalyzer(SR, keep_envelope=True)
+    an.push(y)
+    D = np.array(an.envelope)
+    t = np.arange(D.size) / an.fps
+    peaks = t[(D > 0.5 * D.max())]
+    # every strong value lies within 30 ms of a click
+    assert np.all(np.min(np.abs(peaks[:, None] - beats[None, :]), axis=1) < 0.03)
+
+
+# ---------------------------------------------------------------- beat tracker
+
+
+def _track(y: np.ndarray, blocks: list[tuple[int, int]], an: StreamAnalyzer) -> list:
+    beats = []
+    for a, b in blocks:
+        beats += an.push(y[a:b])
+    return beats
+
+
+def test_tracker_four_part_equivalence(rng: np.random.Generator) -> None:
+    y, _ = drum_pattern(112, 12.0, sr=SR, phase_s=0.31, rng=np.random.default_rng(1))
+    an = StreamAnalyzer(SR)
+    whole = [b.t_s for b in _track(y, [(0, y.size)], an)]
+    an.reset()
+    by_hop = [b.t_s for b in _track(y, [(a, a + 220) for a in range(0, y.size, 220)], an)]
+    an.reset()
+    random = [b.t_s for b in _track(y, _blocks(y.size, rng, high=5000), an)]
+    an.reset()
+    again = [b.t_s for b in _track(y, [(0, y.size)], an)]
+    assert len(whole) > 10
+    assert whole == by_hop == random == again
+    an.cqt.reset()  # only the CQT restarts: the tracker still has the first run's grid
+    an.onset.reset()
+    stale = [b.t_s for b in _track(y, [(0, y.size)], an)]
+    assert stale != whole
+
+
+@pytest.mark.parametrize("bpm", [84, 120, 150])
+@pytest.mark.parametrize("style", ["rock", "four"])
+def test_tracker_locks_and_predicts_ahead(bpm: float, style: str) -> None:
+    phase = 0.37
+    y, truth = drum_pattern(
+        bpm, 20.0, sr=SR, phase_s=phase, style=style, rng=np.random.default_rng(3)
+    )
+    an = StreamAnalyzer(SR)
+    beats = an.push(y)
+    t = np.array([b.t_s for b in beats])
+    lead = np.array([b.t_s - b.emitted_at_s for b in beats])
+    period = 60.0 / bpm
+    assert t.size and t[0] < 5.0  # locks within a few beats
+    f, _, _ = hit_f_measure(truth[truth > 6.0], t[t > 6.0])
+    assert f >= 0.95
+    assert np.all(lead >= MIN_LEAD_S - 1e-9)
+    assert np.all(lead >= 0.5 * period - 1e-9)
+
+
+def test_tracker_follows_a_tempo_change() -> None:
+    a, _ = click_track(120, 15.0, sr=SR, phase_s=0.1)
+    b, beats_b = click_track(138, 15.0, sr=SR, phase_s=0.05)
+    y = np.concatenate([a, b])
+    truth_b = beats_b + a.size / SR
+    an = StreamAnalyzer(SR)
+    t = np.array([x.t_s for x in an.push(y)])
+    late = t[t > a.size / SR + 6.0]
+    f, _, _ = hit_f_measure(truth_b[truth_b > a.size / SR + 6.0], late)
+    assert f >= 0.9
+    assert an.tracker.tempo_bpm == pytest.approx(138, rel=0.02)
+
+
+def test_tracker_stops_in_silence_and_recovers() -> None:
+    a, _ = click_track(120, 10.0, sr=SR, phase_s=0.1)
+    gap = np.zeros(4 * SR, dtype=np.float32)
+    b, beats_b = click_track(120, 10.0, sr=SR, phase_s=0.3)
+    y = np.concatenate([a, gap, b])
+    start_b = (a.size + gap.size) / SR
+    an = StreamAnalyzer(SR)
+    t = np.array([x.t_s for x in an.push(y)])
+    silent = t[(t > a.size / SR + 1.5) & (t < start_b)]
+    assert silent.size == 0
+    resumed = t[t > start_b]
+    assert resumed.size and resumed[0] < start_b + 4.0
+    truth = beats_b + start_b
+    f, _, _ = hit_f_measure(truth[truth > start_b + 5.0], resumed[resumed > start_b + 5.0])
+    assert f >= 0.95
+
+
+def test_tracker_does_not_flip_metrical_level() -> None:
+    """A 60 s groove: the published period never jumps to twice or half itself."""
+    y, _ = drum_pattern(96, 60.0, sr=SR, phase_s=0.2, style="half", rng=np.random.default_rng(9))
+    an = StreamAnalyzer(SR)
+    periods = np.array([b.period_s for b in an.push(y)])
+    assert periods.size > 40
+    ratio = periods / np.median(periods)
+    assert np.all((ratio > 0.9) & (ratio < 1.1))
+
+
+def test_tracker_rejects_bad_parameters() -> None:
+    with pytest.raises(ParameterError):
+        OnlineBeatTracker(0.0)
+    with pytest.raises(ParameterError):
+        StreamAnalyzer(4000)
