@@ -21,7 +21,7 @@ Stability rules, so that the grid neither wobbles nor flips: an estimate within 
 current period nudges it (a quarter of the way); a different tempo is taken after
 :data:`CHANGE_AFTER` agreeing estimates in a row; a metrical relative (twice, half,
 1.5x or 2/3 the period), which the estimator may prefer for a moment on a fill, only after
-:data:`FLIP_AFTER` estimates in a row (16 s of them). A stretch of
+:data:`FLIP_AFTER` more agreeing than disagreeing estimates (8 s or more). A stretch of
 :data:`SILENCE_S` below :data:`SILENCE_LEVEL` stops the beats; they resume, re-anchored,
 after :data:`RELOCK_S` of sound.
 """
@@ -56,7 +56,7 @@ SAME_TEMPO: float = 0.05
 """Relative difference below which an estimate is the current tempo."""
 CHANGE_AFTER: int = 4
 """Agreeing estimates in a row before a new tempo is taken."""
-FLIP_AFTER: int = 64
+FLIP_AFTER: int = 32
 """Estimates in a row before a metrical relative of the current tempo is taken."""
 SILENCE_LEVEL: float = 1e-4
 """CQT magnitude below which a frame is silent (a full-scale sine reads 0.5)."""
@@ -101,8 +101,8 @@ class Beat:
 
 
 def _relative(ratio: float) -> bool:
-    """Whether two periods are metrical relatives (x2, x1/2, x3/2, x2/3) within 6%."""
-    return any(abs(np.log(ratio / r)) < 0.06 for r in (2.0, 0.5, 1.5, 2.0 / 3.0))
+    """Whether two periods are metrical relatives (x2, x3/2, x4/3 and inverses) within 6%."""
+    return any(abs(np.log(ratio / r)) < 0.06 for r in (2.0, 0.5, 1.5, 2.0 / 3.0, 4.0 / 3.0, 0.75))
 
 
 class OnlineBeatTracker:
@@ -234,6 +234,8 @@ class OnlineBeatTracker:
             return
         if self._cand is not None and abs(np.log(est / self._cand)) < SAME_TEMPO:
             self._cand_count += 1
+        elif self._cand_count > 1:
+            self._cand_count -= 1  # a leaky count: one stray estimate does not start over
         else:
             self._cand, self._cand_count = est, 1
         needed = FLIP_AFTER if _relative(ratio) else CHANGE_AFTER
