@@ -475,7 +475,7 @@ class Picker:
                 w = _smoothstep5((t_s - move.start_s) / BLEND_S)
                 root_p, rot_p = self._pose_of(prev, t_s)
                 root = (1.0 - w) * root_p + w * root
-                rot = quat_slerp(rot_p, rot, np.full((rot.shape[0], 1), w))
+                rot = quat_slerp(rot_p, rot, np.full(rot.shape[0], w))
         return root, rot
 
     def sample_motion(self, times_s: np.ndarray, fps: float) -> Motion:

@@ -1,0 +1,126 @@
+"""The incremental picker (issue 5, item 2) on the shipped library."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from offline.motion.database import MotionDatabase
+from offline.synthesis.graph import build_graph
+from realtime_dance.picker import REPEAT_S, STRETCH_MAX, STRETCH_MIN, Picker
+
+ROOT = Path(__file__).resolve().parents[1]
+LEAD_S = 0.3
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory: pytest.TempPathFactory) -> tuple[MotionDatabase, object]:
+    cache = tmp_path_factory.mktemp("cache")
+    db = MotionDatabase.build(ROOT / "assets" / "motions", cache_dir=cache, progress=False)
+    return db, build_graph(db, cache_dir=cache)
+
+
+def _picker(library: tuple[MotionDatabase, object]) -> Picker:
+    db, graph = library
+    return Picker(db, graph)  # type: ignore[arg-type]
+
+
+def _run(picker: Picker, beats: np.ndarray, intensity: np.ndarray | None = None) -> list:
+    moves = []
+    for i, b in enumerate(beats):
+        period = float(np.diff(beats)[min(i, len(beats) - 2)])
+        value = None if intensity is None else float(intensity[i])
+        m = picker.on_beat(float(b), period, value, now_s=float(b) - LEAD_S)
+        if m is not None:
+            moves.append(m)
+    return moves
+
+
+def test_every_key_pose_lands_on_a_beat(library: tuple) -> None:
+    picker = _picker(library)
+    beats = 1.0 + 0.5 * np.arange(60)
+    moves = _run(picker, beats)
+    assert len(moves) >= 30
+    closed = [m for m in picker.moves if m.end_s <= beats[-1]]
+    ends = np.array([m.end_s for m in closed])
+    assert np.all(np.min(np.abs(ends[:, None] - beats[None, :]), axis=1) < 1e-9)
+    # moves tile the timeline: each starts where the last one ended
+    starts = np.array([m.start_s for m in closed[1:]])
+    np.testing.assert_allclose(starts, ends[:-1], atol=1e-9)
+    regular = [m for m in closed if m.kind in ("continue", "jump")]
+    assert len(regular) >= 0.8 * len(closed)
+    for m in regular:
+        s = (m.c1_s - m.c0_s) / (m.beats * 0.5)
+        assert STRETCH_MIN - 1e-6 <= s <= STRETCH_MAX + 1e-6
+
+
+def test_no_immediate_repeats(library: tuple) -> None:
+    picker = _picker(library)
+    beats = 1.0 + 0.5 * np.arange(80)
+    moves = _run(picker, beats)
+    starts = [(m.start_s, m.clip, round(m.c0_s, 4)) for m in moves]
+    for i, (t, clip, c0) in enumerate(starts):
+        for t2, clip2, c02 in starts[i + 1 :]:
+            if t2 - t >= REPEAT_S:
+                break
+            assert (clip, c0) != (clip2, c02), f"node repeated after {t2 - t:.1f} s"
+
+
+def test_intensity_follows_the_music(library: tuple) -> None:
+    picker = _picker(library)
+    beats = 1.0 + 0.5 * np.arange(120)
+    music = np.where((np.arange(120) // 30) % 2 == 0, 1.0, 3.0)  # quiet, loud, quiet, loud
+    moves = _run(picker, beats, music)
+    q = picker._quantile  # motion intensity quantile of each node
+    loud = [
+        q[picker.graph.nearest_node(m.clip, m.c0_s)]
+        for m in moves
+        if music[int((m.start_s - 1.0) / 0.5) % 120] > 2
+    ]
+    quiet = [
+        q[picker.graph.nearest_node(m.clip, m.c0_s)]
+        for m in moves
+        if music[int((m.start_s - 1.0) / 0.5) % 120] < 2
+    ]
+    assert np.mean(loud) > np.mean(quiet) + 0.2
+
+
+def test_tempo_jump_and_silence_never_stall(library: tuple) -> None:
+    picker = _picker(library)
+    fast = 1.0 + 0.5 * np.arange(20)
+    slow = fast[-1] + 0.8 * np.arange(1, 16)  # 120 -> 75 BPM
+    _run(picker, np.concatenate([fast, slow]))
+    ends = np.array([m.end_s for m in picker.moves])
+    # the key-poses still land on the new beats after the jump
+    late = ends[(ends > slow[2]) & (ends <= slow[-1])]
+    assert late.size >= 5
+    assert np.all(np.min(np.abs(late[:, None] - slow[None, :]), axis=1) < 1e-9)
+    # then silence: no beats for 6 s, the plan keeps going on its own
+    now = slow[-1]
+    while now < slow[-1] + 6.0:
+        picker.extend_idle(now, 0.3)
+        assert picker.plan_end_s >= now + 0.3
+        now += 0.05
+    assert any(m.kind == "idle" for m in picker.moves)
+    assert picker.fallbacks.get("idle", 0) > 0
+
+
+def test_planned_motion_is_continuous(library: tuple) -> None:
+    picker = _picker(library)
+    beats = 0.5 + 0.5 * np.arange(40)
+    _run(picker, beats)
+    fps = 60.0
+    t = np.arange(round(2.0 * fps), round(18.0 * fps)) / fps
+    motion = picker.sample_motion(t, fps)
+    root = motion.root_positions
+    step = np.linalg.norm(np.diff(root, axis=0), axis=1)
+    assert step.max() < 0.1  # never a jump of the root
+    # joint angle steps: a seam looks like any other frame (no pops)
+    q = motion.rotations
+    dots = np.abs(np.sum(q[1:] * q[:-1], axis=-1)).clip(0, 1)
+    ang = 2 * np.degrees(np.arccos(dots))  # (T-1, J)
+    per_frame = ang.max(axis=1)
+    # measured: max 9.4 deg, median 1.6 deg; without the blend a jump pops by 65 deg
+    assert per_frame.max() < 4 * np.median(per_frame) + 5.0
