@@ -34,6 +34,8 @@ FAST_BLOCK_S: float = 0.16
 """Audio fed per pass with ``--fast`` [s]."""
 IDLE_HORIZON_S: float = 0.3
 """Without beats, the plan is kept this far ahead of the clock [s]."""
+SOUND_LEVEL: float = 1e-3
+"""Sample magnitude of the first sound, reported once as a ``sound`` event (-60 dBFS)."""
 POLL_S: float = 0.005
 """Sleep between passes of the real-time loop [s]."""
 
@@ -159,8 +161,10 @@ def run_session(
     def clock() -> float:
         return source.clock_s()
 
+    heard = False
+
     def drain() -> None:
-        nonlocal fed
+        nonlocal fed, heard
         while True:
             start, n = ring.read_into(chunk)
             if n == 0:
@@ -169,6 +173,11 @@ def run_session(
                 analyzer.push(np.zeros(start - fed, dtype=np.float32))
                 fed = start
             mono = chunk[:n, 0] if ring.channels == 1 else chunk[:n].mean(axis=1)
+            if not heard:
+                loud = np.flatnonzero(np.abs(mono) > SOUND_LEVEL)
+                if loud.size:
+                    heard = True
+                    events.write({"type": "sound", "t_s": round((fed + loud[0]) / sr, 5)})
             t0 = time.perf_counter()
             beats = analyzer.push(mono)
             if collect_costs:

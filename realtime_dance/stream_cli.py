@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -50,6 +54,36 @@ def _require_headless(args: argparse.Namespace) -> None:
         )
 
 
+@contextlib.contextmanager
+def _quiet_portaudio() -> Iterator[None]:
+    """Silence what PortAudio's C code writes to file descriptor 2 while a device runs.
+
+    Its ALSA layer prints ``Expression '...' failed in 'src/hostapi/alsa/...'`` lines when
+    a device disappears; our own one-line error says what happened. Python's
+    ``sys.stderr`` keeps writing to the real standard error meanwhile.
+    """
+    try:
+        saved = os.dup(2)
+    except OSError:  # no descriptor 2 (a daemon): nothing to silence
+        yield
+        return
+    old_stderr = sys.stderr
+    try:
+        sys.stderr.flush()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)
+        os.close(devnull)
+        sys.stderr = os.fdopen(os.dup(saved), "w", buffering=1)
+        yield
+    finally:
+        sys.stderr.flush()
+        if sys.stderr is not old_stderr:
+            sys.stderr.close()
+        sys.stderr = old_stderr
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def _finish(stats: SessionStats, events: str | None) -> int:
     print(stats.summary())
     if events and events != "-":
@@ -81,7 +115,8 @@ def cmd_play(args: argparse.Namespace) -> int:
         source = audio_io.PacedFeeder(y, ring, samplerate=sr)
     else:
         source = audio_io.PlaybackStream(y, ring, samplerate=sr, device=args.device)
-    with events:
+    quiet = contextlib.nullcontext() if args.fast or args.no_audio_out else _quiet_portaudio()
+    with events, quiet:
         stats = run_session(source, picker, events=events, fast=args.fast, stall=stall)
     if args.loop > 1:
         print(f"RSS {stats.rss_start_mb:.1f} MB at the start, {stats.rss_end_mb:.1f} MB at the end")
@@ -100,7 +135,9 @@ def cmd_live(args: argparse.Namespace) -> int:
     picker = _picker(args.motions, args.cache)
     ring = make_ring(args.samplerate, 1)
     capture = audio_io.CaptureStream(ring, device=args.device, samplerate=args.samplerate)
-    with events:
+    until = f" for {args.duration:g} s" if args.duration else "; Ctrl-C stops"
+    print(f"listening to {capture.device_name} at {args.samplerate} Hz{until}", flush=True)
+    with events, _quiet_portaudio():
         stats = run_session(
             capture, picker, events=events, max_audio_s=args.duration, check=capture.check
         )
