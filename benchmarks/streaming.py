@@ -125,6 +125,7 @@ def cost(data: Path, motions: Path, cache: Path, repeat: int) -> None:
     from offline.synthesis.graph import build_graph
     from realtime_dance.picker import Picker
     from realtime_dance.session import EventLog, LoopedFeeder, make_ring, run_session
+    from realtime_dance.stream.analysis import StreamAnalyzer
 
     path = data / "music" / "beats" / "chemistry_lab.ogg"
     y, sr = load_audio(path, sr=None)
@@ -136,7 +137,14 @@ def cost(data: Path, motions: Path, cache: Path, repeat: int) -> None:
         source = LoopedFeeder(y, make_ring(sr, 1), samplerate=sr)
         with EventLog(None) as ev:
             stats = run_session(source, picker, events=ev, fast=True, collect_costs=True)
-        hops = np.array(stats.hop_costs_s)
+        # per hop exactly: one hop of samples per push, as a 10 ms audio callback delivers
+        an = StreamAnalyzer(sr)
+        hop = an.cqt.hop_length
+        hops = np.empty(len(y) // hop)
+        for i in range(hops.size):
+            t0 = time.perf_counter()
+            an.push(y[i * hop : (i + 1) * hop])
+            hops[i] = time.perf_counter() - t0
         p50.append(np.percentile(hops, 50))
         p99.append(np.percentile(hops, 99))
         pick.append(np.median(stats.pick_costs_s))
@@ -191,7 +199,8 @@ def main() -> int:
     print_header("Streaming dancer on music/beats with motion/cmu_salsa", repeat=args.repeat)
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp)
-        quality(data, motions, cache, args.pieces)
+        if args.pieces > 0:
+            quality(data, motions, cache, args.pieces)
         cost(data, motions, cache, args.repeat)
         if args.hour:
             hour(data, motions, cache)

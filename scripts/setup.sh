@@ -11,8 +11,14 @@ cd "$(dirname "$0")/.."
 # itself is needed with venv and pip (skipped where a python3 that has both is on PATH,
 # e.g. from pyenv). Blender is the judge of our BVH files in the tests (about 650 MB);
 # SKIP_BLENDER=1 leaves it out, and the tests that need it then say they were skipped.
+# Live audio goes through PortAudio (sounddevice); the tests play and record on a private
+# PulseAudio daemon with a null sink (pulseaudio, paplay/parecord/pactl, and ALSA's pulse
+# plugin so PortAudio's 'pulse' device reaches it). The window needs EGL/GLX from Mesa, and
+# an X server without a screen (xvfb, xauth) where there is no display.
 PYTHON_PACKAGES=(python3 python3-venv python3-pip)
 TEST_PACKAGES=(blender)
+AUDIO_PACKAGES=(libportaudio2 pulseaudio pulseaudio-utils libasound2-plugins)
+GL_PACKAGES=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libglx-mesa0 xvfb xauth)
 
 missing=()
 if ! { python3 -m venv --help && python3 -m pip --version; } >/dev/null 2>&1; then
@@ -21,6 +27,11 @@ fi
 if [[ "${SKIP_BLENDER:-0}" != 1 ]] && ! command -v blender >/dev/null; then
   missing+=("${TEST_PACKAGES[@]}")
 fi
+for pkg in "${AUDIO_PACKAGES[@]}" "${GL_PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'ok installed'; then
+    missing+=("$pkg")
+  fi
+done
 if [[ ${#missing[@]} -gt 0 && "${SKIP_APT:-0}" != 1 ]]; then
   if command -v apt-get >/dev/null; then
     SUDO=""

@@ -43,7 +43,7 @@ def fast_run(tmp_path_factory: pytest.TempPathFactory, cache: str) -> tuple[list
 def test_fast_play_events_follow_the_contract(fast_run: tuple[list[dict], str]) -> None:
     events, stdout = fast_run
     kinds = {e["type"] for e in events}
-    assert kinds == {"beat", "segment", "keypose"}
+    assert kinds == {"beat", "segment", "keypose", "sound"}
     beats = [e for e in events if e["type"] == "beat"]
     for e in beats:
         assert set(e) >= {"t_s", "emitted_at_s"}
