@@ -303,3 +303,20 @@ def test_tracker_rejects_bad_parameters() -> None:
         OnlineBeatTracker(0.0)
     with pytest.raises(ParameterError):
         StreamAnalyzer(4000)
+
+
+def test_running_intensity_is_eq21_over_the_window(song: np.ndarray) -> None:
+    from offline.intensity import segment_intensity
+    from realtime_dance.stream.analysis import INTENSITY_WINDOW_S
+
+    sc = SlidingCQT(SR, max_frames=2048)
+    an = StreamAnalyzer(SR)
+    an.push(song)
+    X = offline_cqt.cqt(song, sr=SR, hop_length=an.cqt.hop_length)
+    n = an.cqt.n_frames
+    w = round(INTENSITY_WINDOW_S * an.fps)
+    want = segment_intensity(X, n - w, n, freqs_hz=sc.kernels.freqs_hz)
+    assert an.intensity.value() == pytest.approx(want, abs=1e-4)
+    quiet = StreamAnalyzer(SR)
+    quiet.push(0.1 * song)
+    assert quiet.intensity.value() == pytest.approx(want - 2.0, abs=1e-3)  # Eq. 21: log10 of power
