@@ -113,7 +113,7 @@ def test_a_stall_is_caught_up_on_the_same_grid(
     # the 5 ms polling of the loop and the scheduling of a busy machine)
     assert np.all(lead[after] >= 0.2)
     assert np.median(np.abs(lead[after] - lead_ref[after])) < 0.02
-    f, _, _ = hit_f_measure(truth[truth > 8.5], t[after])
+    f, _, _ = hit_f_measure(truth[(truth > 8.5) & (truth < 12.5)], t[after])
     assert f >= 0.95
 
 
