@@ -39,7 +39,7 @@ quintic weight (zero first and second derivatives at both ends: C2).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -206,6 +206,8 @@ class Picker:
     def reset(self) -> None:
         """Forget the plan; the next move starts from the library's first usable node."""
         self.moves: deque[Move] = deque()
+        self.view: tuple[Move, ...] = ()
+        """The plan as last published: what :meth:`sample` reads (safe from another thread)."""
         self._count = 0
         self._played: deque[tuple[float, int]] = deque()
         self._music_history: list[float] = []
@@ -367,8 +369,16 @@ class Picker:
         self._forget(now_s)
         return move
 
-    def _retime(self, move: Move, beat_s: float, now_s: float) -> None:
-        """Make ``move``'s closing key-pose land on ``beat_s`` (see the module notes)."""
+    def _retime(self, beat_s: float, now_s: float, *, beats_left: int | None = None) -> None:
+        """Make the last move's closing key-pose land on ``beat_s`` (see the module notes).
+
+        The move is replaced by a changed copy, never changed in place, so that a reader
+        of :attr:`view` (the window's thread) sees either the old or the new one.
+        """
+        move = self.moves[-1]
+        if beats_left is not None:
+            move = replace(move, beats_left=beats_left)
+            self.moves[-1] = move
         pivot = max(now_s, move.start_s)
         if beat_s <= pivot + 1e-3:
             return
@@ -385,13 +395,14 @@ class Picker:
             j = int(np.argmin(np.abs(np.log(speeds))))
             if not RETIME_MIN <= speeds[j] <= RETIME_MAX:
                 return
-            move.node = int(clip_nodes[ahead][j])
-            move.c1_s = float(times[ahead][j])
-            move.kind = move.kind + "+reanchor"
+            move = replace(
+                move,
+                node=int(clip_nodes[ahead][j]),
+                c1_s=float(times[ahead][j]),
+                kind=move.kind + "+reanchor",
+            )
             self.fallbacks["reanchor"] = self.fallbacks.get("reanchor", 0) + 1
-        move.pivot_c = c_now
-        move.pivot_s = pivot
-        move.end_s = beat_s
+        self.moves[-1] = replace(move, pivot_c=c_now, pivot_s=pivot, end_s=beat_s)
 
     def on_beat(
         self, beat_s: float, period_s: float, music_intensity: float | None, now_s: float
@@ -415,7 +426,13 @@ class Picker:
             The move committed to start at ``beat_s``; None when the beat is a half-time
             move's middle beat or already past.
         """
-        quantile = self._music_quantile(music_intensity)
+        move = self._on_beat(beat_s, period_s, self._music_quantile(music_intensity), now_s)
+        self.view = tuple(self.moves)
+        return move
+
+    def _on_beat(
+        self, beat_s: float, period_s: float, quantile: float, now_s: float
+    ) -> Move | None:
         if beat_s <= now_s:
             return None  # too late to land anything on it (after a stall)
         if not self.moves:
@@ -423,14 +440,13 @@ class Picker:
         last = self.moves[-1]
         if last.beats_left > 1 and last.end_s > beat_s + 0.5 * period_s:
             # the middle beat of a half-time move: keep its end one period later
-            last.beats_left -= 1
-            self._retime(last, beat_s + period_s, now_s)
+            self._retime(beat_s + period_s, now_s, beats_left=last.beats_left - 1)
             return None
         if last.end_s < now_s:
             # the plan ran out (a late beat, silence): start afresh at the beat
             return self._commit(beat_s, period_s, quantile, now_s)
-        self._retime(last, beat_s, now_s)
-        return self._commit(last.end_s, period_s, quantile, now_s)
+        self._retime(beat_s, now_s)
+        return self._commit(self.moves[-1].end_s, period_s, quantile, now_s)
 
     def extend_idle(self, now_s: float, horizon_s: float, period_s: float = 0.5) -> list[Move]:
         """Keep the plan ``horizon_s`` ahead of ``now_s`` without beats (the idle fallback)."""
@@ -438,16 +454,19 @@ class Picker:
         while self.plan_end_s < now_s + horizon_s:
             start = max(self.plan_end_s, now_s) if self.moves else now_s
             out.append(self._commit(start, period_s, 0.0, now_s, idle=True))
+        if out:
+            self.view = tuple(self.moves)
         return out
 
     # ------------------------------------------------------------------ poses
     def _move_at(self, t_s: float) -> Move | None:
+        view = self.view  # one snapshot: the analysis thread may publish a new one
         found = None
-        for m in reversed(self.moves):
+        for m in reversed(view):
             if m.start_s <= t_s:
                 found = m
                 break
-        return found if found is not None else (self.moves[0] if self.moves else None)
+        return found if found is not None else (view[0] if view else None)
 
     def _pose_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         motion = self.db.clips[move.clip].motion
@@ -470,7 +489,7 @@ class Picker:
             return None
         root, rot = self._pose_of(move, t_s)
         if move.blend_from is not None and t_s < move.start_s + BLEND_S:
-            prev = next((m for m in self.moves if m.index == move.blend_from), None)
+            prev = next((m for m in self.view if m.index == move.blend_from), None)
             if prev is not None:
                 w = _smoothstep5((t_s - move.start_s) / BLEND_S)
                 root_p, rot_p = self._pose_of(prev, t_s)
