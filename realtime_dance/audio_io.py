@@ -479,6 +479,9 @@ class PlaybackStream(_PortAudioSource):
         self.y = _as_signal(y, ring)
         self._pos = 0  # next frame of y to play
         self._n = self.y.shape[0]
+        self.paused = False
+        """While True the device plays silence and neither ``y`` nor the clock moves on
+        (the window's space bar)."""
         self.underflows = 0
         self._open("OutputStream", device, latency)
         self._stop_exception = self._sd.CallbackStop
@@ -502,6 +505,9 @@ class PlaybackStream(_PortAudioSource):
 
     def _callback(self, outdata: np.ndarray, frames: int, time_info: Any, status: Any) -> None:
         # PortAudio's thread: copy and count, nothing else (DESIGN.md §4)
+        if self.paused:
+            outdata.fill(0.0)  # silence; the file and the clock wait
+            return
         start = self._pos
         n = min(frames, self._n - start)
         if n > 0:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import resource
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -48,6 +49,17 @@ def rss_mb() -> float:
         return pages * resource.getpagesize() / 1e6
     except OSError:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+
+
+class LiveStatus:
+    """What a display shows about a running session. Written by the analysis thread
+    (each attribute replaced whole, never mutated), read by the window."""
+
+    def __init__(self) -> None:
+        self.tempo_bpm: float | None = None
+        self.beats_s: tuple[float, ...] = ()
+        self.finished = threading.Event()
+        self.error: BaseException | None = None
 
 
 @dataclass
@@ -88,6 +100,7 @@ class EventLog:
         self.path = path
         self._ctx: Any = None
         self._fh: IO[str] | None = None
+        self.count = 0
         if path is not None and path != "-":
             check_output_path(path, what="events file")
 
@@ -104,13 +117,17 @@ class EventLog:
         """One event."""
         if self._fh is not None:
             self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
+            self.count += 1
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         if self._fh is not None and self._fh is not sys.stdout:
             self._fh.close()
         if self._ctx is not None:
-            # keep what the session produced, also when a device failed mid-way
-            self._ctx.__exit__(None, None, None)
+            if exc_type is not None and self.count == 0:
+                self._ctx.__exit__(exc_type, exc, tb)  # failed before anything: no file
+            else:
+                # keep what the session produced, also when a device failed mid-way
+                self._ctx.__exit__(None, None, None)
 
 
 def run_session(
@@ -124,6 +141,8 @@ def run_session(
     max_audio_s: float | None = None,
     check: Callable[[], None] | None = None,
     collect_costs: bool = False,
+    stop: threading.Event | None = None,
+    status: LiveStatus | None = None,
 ) -> SessionStats:
     """Drive the analysis and the picker from ``source`` until it is finished.
 
@@ -145,6 +164,10 @@ def run_session(
         Raises when the device has failed (``CaptureStream.check``).
     collect_costs : bool
         Record the cost of every hop and every picker decision (benchmarks).
+    stop : threading.Event, optional
+        Set by another thread (the window closing) to end the session early.
+    status : LiveStatus, optional
+        Updated for a display: tempo, recent beats, the move being planned.
     """
     sr = source.samplerate
     ring = source.ring
@@ -207,6 +230,9 @@ def run_session(
                 if move is not None:
                     stats.moves += 1
                     events.write(move.as_event())
+                if status is not None:
+                    status.beats_s = (*status.beats_s[-31:], beat.t_s)
+                    status.tempo_bpm = beat.bpm
 
     def report_keyposes(now: float) -> None:
         nonlocal emitted_keyposes
@@ -244,6 +270,8 @@ def run_session(
             if on_frame is not None:
                 on_frame(now)
             if max_audio_s is not None and now >= max_audio_s:
+                break
+            if stop is not None and stop.is_set():
                 break
             if source.finished.is_set() and ring.available == 0:
                 break

@@ -6,15 +6,19 @@ import argparse
 import contextlib
 import os
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from offline.errors import DanceError, ParameterError
 
 if TYPE_CHECKING:
+    from realtime_dance.audio_io import AudioSource
     from realtime_dance.picker import Picker
-    from realtime_dance.session import SessionStats
+    from realtime_dance.session import EventLog, SessionStats
 
 DEFAULT_SAMPLERATE: int = 44100
 """Rate ``dance live`` opens the capture device at [Hz]."""
@@ -46,12 +50,79 @@ def _parse_stall(text: str | None) -> tuple[float, float] | None:
     return stall
 
 
-def _require_headless(args: argparse.Namespace) -> None:
-    if not args.headless:
-        raise DanceError(
-            "the skeleton window is not part of this version yet; run with --headless "
-            "(and --events OUT.jsonl to see what the dancer does)"
+def _need_display(headless: bool) -> None:
+    """Fail before any audio starts when a window is wanted and no display exists."""
+    from realtime_dance.render import DisplayError
+    from realtime_dance.render.window import display_available
+
+    if not headless and not display_available():
+        raise DisplayError(
+            "no display to open a window on (DISPLAY is not set); add --headless, or make "
+            "a video with `dance render`"
         )
+
+
+def run_with_window(
+    source: AudioSource, picker: Picker, events: EventLog, **session: Any
+) -> SessionStats:
+    """The session in a thread and the window on this (the main) thread.
+
+    The window is opened first, so that a missing display is an error before any audio
+    starts. It closes by itself when the session ends (the end of the file), and closing
+    it ends the session.
+    """
+    from realtime_dance.audio_io import PlaybackStream
+    from realtime_dance.render.pose import pose_points, skeleton_parents
+    from realtime_dance.render.window import DanceWindow
+    from realtime_dance.session import LiveStatus, run_session
+
+    window = DanceWindow(title="dance")
+    status = LiveStatus()
+    stop = threading.Event()
+    result: list[SessionStats] = []
+
+    def work() -> None:
+        try:
+            result.append(
+                run_session(source, picker, events=events, stop=stop, status=status, **session)
+            )
+        except BaseException as e:  # reported on the main thread
+            status.error = e
+        finally:
+            status.finished.set()
+
+    if isinstance(source, PlaybackStream):
+        window.on_pause = lambda paused: setattr(source, "paused", paused)
+    names = [c.name for c in picker.db.clips]
+
+    def points_at(t_s: float) -> np.ndarray | None:
+        pose = picker.sample(t_s)
+        return None if pose is None else pose_points(picker.skeleton, *pose)
+
+    def title() -> str:
+        tempo = f"{status.tempo_bpm:.0f} BPM" if status.tempo_bpm else "listening"
+        view = picker.view
+        move = f"{names[view[-1].clip]} ({view[-1].kind})" if view else "-"
+        return f"dance - {tempo} - {move}" + (" - paused" if window.paused else "")
+
+    thread = threading.Thread(target=work, name="analysis", daemon=True)
+    thread.start()
+    try:
+        window.run(
+            source.clock_s,
+            points_at,
+            skeleton_parents(picker.skeleton),
+            beats=lambda: status.beats_s,
+            title=title,
+            done=status.finished.is_set,
+        )
+    finally:
+        stop.set()
+        thread.join(timeout=10)
+        window.close()
+    if status.error is not None:
+        raise status.error
+    return result[0]
 
 
 @contextlib.contextmanager
@@ -97,8 +168,8 @@ def cmd_play(args: argparse.Namespace) -> int:
     from realtime_dance import audio_io
     from realtime_dance.session import EventLog, LoopedFeeder, make_ring, run_session
 
-    _require_headless(args)
     stall = _parse_stall(args.inject_stall)
+    _need_display(args.headless or args.fast)
     if args.loop < 1:
         raise ParameterError(f"--loop {args.loop} must be at least 1")
     if args.loop > 1 and not args.fast:
@@ -117,7 +188,10 @@ def cmd_play(args: argparse.Namespace) -> int:
         source = audio_io.PlaybackStream(y, ring, samplerate=sr, device=args.device)
     quiet = contextlib.nullcontext() if args.fast or args.no_audio_out else _quiet_portaudio()
     with events, quiet:
-        stats = run_session(source, picker, events=events, fast=args.fast, stall=stall)
+        if args.headless or args.fast:
+            stats = run_session(source, picker, events=events, fast=args.fast, stall=stall)
+        else:
+            stats = run_with_window(source, picker, events, stall=stall)
     if args.loop > 1:
         print(f"RSS {stats.rss_start_mb:.1f} MB at the start, {stats.rss_end_mb:.1f} MB at the end")
     return _finish(stats, args.events)
@@ -128,9 +202,9 @@ def cmd_live(args: argparse.Namespace) -> int:
     from realtime_dance import audio_io
     from realtime_dance.session import EventLog, make_ring, run_session
 
-    _require_headless(args)
     if args.duration is not None and args.duration <= 0:
         raise ParameterError(f"--duration {args.duration} must be a positive number of seconds")
+    _need_display(args.headless)
     events = EventLog(args.events)
     picker = _picker(args.motions, args.cache)
     ring = make_ring(args.samplerate, 1)
@@ -138,10 +212,75 @@ def cmd_live(args: argparse.Namespace) -> int:
     until = f" for {args.duration:g} s" if args.duration else "; Ctrl-C stops"
     print(f"listening to {capture.device_name} at {args.samplerate} Hz{until}", flush=True)
     with events, _quiet_portaudio():
-        stats = run_session(
-            capture, picker, events=events, max_audio_s=args.duration, check=capture.check
-        )
+        if args.headless:
+            stats = run_session(
+                capture, picker, events=events, max_audio_s=args.duration, check=capture.check
+            )
+        else:
+            stats = run_with_window(
+                capture, picker, events, max_audio_s=args.duration, check=capture.check
+            )
     return _finish(stats, args.events)
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    """``dance render AUDIO -o OUT.mp4``: the dance as a video with the music."""
+    from realtime_dance.render.video import parse_size, render_video
+
+    result = render_video(
+        args.audio,
+        args.output,
+        motions=args.motions,
+        mode=args.mode,
+        size=parse_size(args.size),
+        fps=args.fps,
+        cache=args.cache,
+    )
+    print(
+        f"wrote {result.path} ({result.duration_s:.1f} s, {result.frames} frames, H.264 + AAC) "
+        f"in {result.seconds:.1f} s"
+    )
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """``dance demo``: the demo song and the default motions, in a window or as demo.mp4."""
+    from offline.audio import load_audio
+    from realtime_dance import audio_io
+    from realtime_dance.render.video import parse_size, render_video
+    from realtime_dance.render.window import display_available
+    from realtime_dance.session import EventLog, make_ring
+
+    song = Path(__file__).resolve().parents[1] / "assets" / "music" / "demo.ogg"
+    if args.headless or not display_available():
+        if not args.headless:
+            print("no display: rendering the demo as a video instead")
+        result = render_video(
+            song,
+            args.output,
+            motions=args.motions,
+            mode="streaming",
+            size=parse_size(args.size),
+            fps=args.fps,
+            cache=args.cache,
+        )
+        print(
+            f"wrote {result.path} ({result.duration_s:.1f} s, {result.frames} frames, "
+            "H.264 + AAC): open it with any video player"
+        )
+        return 0
+    y, sr = load_audio(song, sr=None)
+    picker = _picker(args.motions, args.cache)
+    ring = make_ring(sr, 1)
+    source: audio_io.AudioSource
+    try:
+        source = audio_io.PlaybackStream(y, ring, samplerate=sr)
+    except DanceError as e:
+        print(f"no sound ({e}); dancing in silence")
+        source = audio_io.PacedFeeder(y, ring, samplerate=sr)
+    with EventLog(None) as events, _quiet_portaudio():
+        stats = run_with_window(source, picker, events)
+    return _finish(stats, None)
 
 
 def cmd_devices(args: argparse.Namespace) -> int:
@@ -165,7 +304,7 @@ def _common(p: argparse.ArgumentParser, default_motions: Path) -> None:
         help="write every beat (t_s, emitted_at_s), committed segment and played key-pose "
         "as JSON lines ('-' for standard output)",
     )
-    p.add_argument("--headless", action="store_true", help="no window")
+    p.add_argument("--headless", action="store_true", help="no window (the default with --fast)")
     p.add_argument(
         "--cache",
         metavar="DIR",
@@ -217,6 +356,49 @@ def add_commands(sub: argparse._SubParsersAction, default_motions: Path) -> None
     lv.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     _common(lv, default_motions)
     lv.set_defaults(func=cmd_live)
+
+    rn = sub.add_parser(
+        "render",
+        help="render the dance to a song as an MP4 video with the music",
+        description="Draws the dancer offscreen (EGL) and encodes H.264 + AAC with the ffmpeg "
+        "of the imageio-ffmpeg wheel.",
+    )
+    rn.add_argument("audio", metavar="AUDIO", help="a WAV, FLAC, OGG or MP3 file")
+    rn.add_argument("-o", "--output", metavar="OUT.mp4", required=True, help="the video to write")
+    rn.add_argument(
+        "--mode",
+        choices=("offline", "streaming"),
+        default="offline",
+        help="offline: the dance of `dance synth`; streaming: the streaming picker fed as if "
+        "live (default offline)",
+    )
+    rn.add_argument("--size", default="1280x720", metavar="WxH", help="default 1280x720")
+    rn.add_argument("--fps", type=float, default=30.0, metavar="N", help="default 30")
+    rn.add_argument(
+        "--motions",
+        metavar="DIR",
+        default=str(default_motions),
+        help="the motion library (default: the one shipped in assets/motions)",
+    )
+    rn.add_argument("--cache", metavar="DIR", help="where the library's analysis is cached")
+    rn.set_defaults(func=cmd_render)
+
+    dm = sub.add_parser(
+        "demo",
+        help="the demo song and the default motions: a window, or demo.mp4 without a display",
+    )
+    dm.add_argument("--headless", action="store_true", help="write the video, open no window")
+    dm.add_argument("-o", "--output", default="demo.mp4", metavar="OUT.mp4", help="(headless)")
+    dm.add_argument("--size", default="1280x720", metavar="WxH", help="(headless) video size")
+    dm.add_argument("--fps", type=float, default=30.0, metavar="N", help="(headless) frame rate")
+    dm.add_argument(
+        "--motions",
+        metavar="DIR",
+        default=str(default_motions),
+        help="the motion library (default: the one shipped in assets/motions)",
+    )
+    dm.add_argument("--cache", metavar="DIR", help="where the library's analysis is cached")
+    dm.set_defaults(func=cmd_demo)
 
     dv = sub.add_parser("devices", help="list the capture devices")
     dv.set_defaults(func=cmd_devices)

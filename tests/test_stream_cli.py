@@ -134,7 +134,7 @@ def test_long_run_memory_is_flat(cache: str) -> None:
     ("args", "message"),
     [
         (["play", "missing.ogg", "--headless", "--fast"], "missing.ogg"),
-        (["play", str(DEMO), "--fast"], "--headless"),
+        (["play", str(DEMO)], "--headless"),
         (["play", str(DEMO), "--headless", "--loop", "3"], "--fast"),
         (["play", str(DEMO), "--headless", "--fast", "--loop", "0"], "--loop"),
         (["play", str(DEMO), "--headless", "--inject-stall", "soon"], "AT_S:MS"),
@@ -146,7 +146,7 @@ def test_long_run_memory_is_flat(cache: str) -> None:
 def test_bad_input_is_one_line_and_exit_2(
     args: list[str], message: str, tmp_path: Path, cache: str
 ) -> None:
-    r = run_dance(*args, "--cache", cache, cwd=tmp_path)
+    r = run_dance(*args, "--cache", cache, cwd=tmp_path, env={"DISPLAY": ""})
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr

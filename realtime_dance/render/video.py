@@ -1,0 +1,292 @@
+"""``dance render``: the dance as an MP4 (H.264 video, AAC audio) that ordinary players play.
+
+Frames are drawn offscreen (EGL, :class:`~realtime_dance.render.scene.OffscreenRenderer`)
+and piped as raw RGB into the ffmpeg that ships inside the ``imageio-ffmpeg`` wheel, which
+also muxes the music in. ``--mode offline`` draws the dance of ``dance synth`` (§6-7);
+``--mode streaming`` feeds the file to the streaming path on a simulated clock, as if it
+were live, and draws each video frame once the clock has passed it (from then on the
+picker's plan for that instant is final). The video has ``round(duration * fps)``
+frames, so it lasts as long as the music to within a frame.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from offline.errors import DanceError, ParameterError
+from offline.fileio import atomic_output, check_output_path
+
+if TYPE_CHECKING:
+    from offline.motion.database import MotionDatabase
+    from realtime_dance.render.scene import OffscreenRenderer
+
+MODES = ("offline", "streaming")
+DEFAULT_SIZE = (1280, 720)
+DEFAULT_FPS = 30.0
+MAX_PIXELS = 3840 * 2160
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"1280x720"`` -> (1280, 720); even sizes between 64 and 3840 x 2160 (H.264 wants even)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ParameterError(
+            f"--size {text!r} must look like WIDTHxHEIGHT, e.g. 1280x720"
+        ) from None
+    if w < 64 or h < 64 or w * h > MAX_PIXELS or w % 2 or h % 2:
+        raise ParameterError(
+            f"--size {text!r}: width and height must be even, at least 64, and at most 3840x2160"
+        )
+    return w, h
+
+
+def ffmpeg_exe() -> str:
+    """The ffmpeg binary of the ``imageio-ffmpeg`` wheel."""
+    try:
+        import imageio_ffmpeg
+    except ImportError:  # pragma: no cover - a declared dependency
+        raise DanceError("imageio-ffmpeg is missing: pip install -e . (scripts/setup.sh)") from None
+    return str(imageio_ffmpeg.get_ffmpeg_exe())
+
+
+@dataclass
+class RenderResult:
+    """What was written."""
+
+    path: Path
+    frames: int
+    duration_s: float
+    seconds: float
+
+
+class _Encoder:
+    """An ffmpeg process reading raw RGB frames on stdin, muxing ``audio`` in."""
+
+    def __init__(self, out: Path, audio: Path, size: tuple[int, int], fps: float) -> None:
+        w, h = size
+        cmd = [
+            ffmpeg_exe(),
+            "-hide_banner",
+            "-loglevel",
+            "error",
+            "-y",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{w}x{h}",
+            "-r",
+            f"{fps:g}",
+            "-i",
+            "pipe:0",
+            "-i",
+            str(audio),
+            "-map",
+            "0:v:0",
+            "-map",
+            "1:a:0",
+            "-c:v",
+            "libx264",
+            "-preset",
+            "veryfast",
+            "-crf",
+            "20",
+            "-pix_fmt",
+            "yuv420p",
+            "-c:a",
+            "aac",
+            "-b:a",
+            "160k",
+            "-movflags",
+            "+faststart",
+            "-f",
+            "mp4",
+            str(out),
+        ]
+        self.proc = subprocess.Popen(
+            cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        )
+        self.frames = 0
+
+    def write(self, rgb: np.ndarray) -> None:
+        assert self.proc.stdin is not None
+        try:
+            self.proc.stdin.write(np.ascontiguousarray(rgb).tobytes())
+        except BrokenPipeError:
+            self.finish()  # raises with ffmpeg's message
+        self.frames += 1
+
+    def finish(self) -> None:
+        if self.proc.stdin is not None and not self.proc.stdin.closed:
+            try:
+                self.proc.stdin.close()
+            except BrokenPipeError:
+                pass
+        err = self.proc.stderr.read().decode(errors="replace") if self.proc.stderr else ""
+        if self.proc.wait() != 0:
+            last = err.strip().splitlines()[-1] if err.strip() else "no message"
+            raise DanceError(f"ffmpeg could not encode the video: {last}")
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+def render_video(
+    audio: str | Path,
+    out: str | Path,
+    *,
+    motions: str | Path,
+    mode: str = "offline",
+    size: tuple[int, int] = DEFAULT_SIZE,
+    fps: float = DEFAULT_FPS,
+    cache: str | None = None,
+    progress: bool | None = None,
+    say: Callable[[str], None] = print,
+) -> RenderResult:
+    """Render the dance to ``audio`` into the MP4 ``out``; see the module notes.
+
+    Raises
+    ------
+    DanceError
+        Bad audio, library, mode, size or frame rate; no GL; ffmpeg failed. ``out`` is
+        then left as it was.
+    """
+    import time
+
+    from tqdm import tqdm
+
+    from offline.audio import check_analysable, load_audio
+    from offline.motion.database import MotionDatabase
+    from realtime_dance.render.scene import OffscreenRenderer
+
+    if mode not in MODES:
+        raise ParameterError(f"--mode {mode!r} must be one of {', '.join(MODES)}")
+    if not (np.isfinite(fps) and 1 <= fps <= 120):
+        raise ParameterError(f"--fps {fps:g} must be between 1 and 120 frames per second")
+    out = Path(out)
+    check_output_path(out, what="video")
+    t0 = time.perf_counter()
+    y, sr = load_audio(audio, sr=None)
+    check_analysable(y, sr, what=repr(str(audio)))
+    duration = y.size / sr
+    n_frames = max(1, round(duration * fps))
+    db = MotionDatabase.build(motions, cache_dir=cache)
+    if not db.clips:
+        raise DanceError(
+            f"no usable motion clip in {str(motions)!r}; run `dance db info {motions}`"
+        )
+    renderer = OffscreenRenderer(*size)
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = tqdm(total=n_frames, unit="frame", desc=f"render {out.name}", disable=not show)
+    try:
+        with atomic_output(out, what="video") as tmp:
+            enc = _Encoder(tmp, Path(audio), size, fps)
+            try:
+                if mode == "offline":
+                    _render_offline(audio, db, cache, renderer, enc, n_frames, fps, bar)
+                else:
+                    _render_streaming(y, sr, db, cache, renderer, enc, n_frames, fps, bar)
+                enc.finish()
+            except BaseException:
+                enc.kill()
+                raise
+    finally:
+        bar.close()
+        renderer.release()
+    return RenderResult(out, n_frames, n_frames / fps, time.perf_counter() - t0)
+
+
+def _frame_camera(renderer: OffscreenRenderer, points: np.ndarray, dt: float) -> None:
+    from realtime_dance.render.window import framing_target
+
+    renderer.camera.update(framing_target(points), dt)
+
+
+def _render_offline(
+    audio: str | Path,
+    db: MotionDatabase,
+    cache: str | None,
+    renderer: OffscreenRenderer,
+    enc: _Encoder,
+    n_frames: int,
+    fps: float,
+    bar: Any,
+) -> None:
+    from offline.music import analyze_music
+    from offline.synthesis.synthesize import synthesize
+    from realtime_dance.render.pose import motion_points, skeleton_parents
+
+    music = analyze_music(audio)
+    dance = synthesize(music, db, cache_dir=cache)
+    beats = tuple(float(b) for b in music.beats_s)
+    parents = skeleton_parents(dance.motion.skeleton)
+    chunk = 256
+    for a in range(0, n_frames, chunk):
+        times = np.arange(a, min(n_frames, a + chunk)) / fps
+        points = motion_points(dance.motion.sample(times))
+        for k, t in enumerate(times):
+            _frame_camera(renderer, points[k], 1.0 / fps)
+            enc.write(renderer.render(points[k], parents, flash=_flash(t, beats)))
+            bar.update(1)
+
+
+def _flash(t: float, beats: tuple[float, ...]) -> float:
+    from realtime_dance.render.window import beat_flash
+
+    return beat_flash(t, beats)
+
+
+def _render_streaming(
+    y: np.ndarray,
+    sr: int,
+    db: MotionDatabase,
+    cache: str | None,
+    renderer: OffscreenRenderer,
+    enc: _Encoder,
+    n_frames: int,
+    fps: float,
+    bar: Any,
+) -> None:
+    from offline.synthesis.graph import build_graph
+    from realtime_dance.picker import Picker
+    from realtime_dance.render.pose import pose_points, skeleton_parents
+    from realtime_dance.session import EventLog, LiveStatus, LoopedFeeder, make_ring, run_session
+
+    picker = Picker(db, build_graph(db, cache_dir=cache))
+    parents = skeleton_parents(picker.skeleton)
+    status = LiveStatus()
+    next_frame = 0
+    last_points: list[np.ndarray] = []
+
+    def draw_until(now_s: float) -> None:
+        nonlocal next_frame
+        while next_frame < n_frames and next_frame / fps <= now_s:
+            t = next_frame / fps
+            pose = picker.sample(t)
+            if pose is not None:
+                last_points[:] = [pose_points(picker.skeleton, *pose)]
+            if last_points:
+                _frame_camera(renderer, last_points[0], 1.0 / fps)
+                frame = renderer.render(last_points[0], parents, flash=_flash(t, status.beats_s))
+            else:  # nothing planned yet: the empty stage
+                frame = np.empty((renderer.height, renderer.width, 3), dtype=np.uint8)
+                frame[:] = np.round(255 * np.asarray(renderer.scene.background[:3]))
+            enc.write(frame)
+            bar.update(1)
+            next_frame += 1
+
+    source = LoopedFeeder(y, make_ring(sr, 1), samplerate=sr)
+    with EventLog(None) as events:
+        run_session(source, picker, events=events, fast=True, on_frame=draw_until, status=status)
+    draw_until(np.inf)

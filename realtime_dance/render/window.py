@@ -1,0 +1,181 @@
+"""The glfw window: the dancer on the audio clock (DESIGN.md §4, "Renderer").
+
+The window runs on the main thread (glfw wants it) and never waits on the analysis,
+which runs in its own thread: every frame it reads the clock, asks the picker for the
+planned pose at that time (the picker publishes its plan as an immutable snapshot),
+draws, and swaps at the display rate. Keys: space pauses and resumes a replay, the arrow
+keys orbit the camera, Esc or q quits; the window can be resized. The title shows the
+tempo and the clip being danced; the floor flashes on each beat.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from realtime_dance.render import DisplayError
+
+FLASH_S: float = 0.15
+"""Decay time of the beat flash [s]."""
+ORBIT_STEP_RAD: float = 0.08
+"""Camera turn per arrow-key press (or repeat) [rad]."""
+
+
+def display_available() -> bool:
+    """Whether an X or Wayland display is named in the environment."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def framing_target(points: np.ndarray) -> np.ndarray:
+    """Where the camera looks: above the root, half-way up the body [m] (any skeleton size)."""
+    root = points[0]
+    return np.array([root[0], 0.5 * (points[:, 1].min() + points[:, 1].max()), root[2]])
+
+
+def beat_flash(t_s: float, beats_s: tuple[float, ...]) -> float:
+    """1 on a beat, decaying over :data:`FLASH_S` [s]; 0 before the first beat."""
+    past = [b for b in beats_s if b <= t_s]
+    if not past:
+        return 0.0
+    return float(np.exp(-(t_s - past[-1]) / FLASH_S))
+
+
+class DanceWindow:
+    """A resizable window with the skeleton scene.
+
+    Parameters
+    ----------
+    title : str
+    size : (int, int) [pixels]
+
+    Raises
+    ------
+    DisplayError
+        No display, or no OpenGL 3.3 context on it.
+    """
+
+    def __init__(self, title: str = "dance", size: tuple[int, int] = (960, 540)) -> None:
+        if not display_available():
+            raise DisplayError(
+                "no display to open a window on (DISPLAY is not set); use --headless, or "
+                "`dance render` for a video"
+            )
+        import glfw
+        import moderngl
+
+        from realtime_dance.render.scene import Camera, SkeletonScene
+
+        self._glfw = glfw
+        if not glfw.init():
+            raise DisplayError(
+                f"cannot open a window on display {os.environ.get('DISPLAY')!r} "
+                "(glfw could not initialise); use --headless"
+            )
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        self.window = glfw.create_window(size[0], size[1], title, None, None)
+        if not self.window:
+            glfw.terminate()
+            raise DisplayError(
+                "the display gives no OpenGL 3.3 context (install Mesa: scripts/setup.sh); "
+                "use --headless"
+            )
+        glfw.make_context_current(self.window)
+        glfw.swap_interval(1)
+        self.ctx = moderngl.create_context(require=330)
+        self.scene = SkeletonScene(self.ctx)
+        self.camera = Camera()
+        self.paused = False
+        self.on_pause: Callable[[bool], None] | None = None
+        self._title = title
+        glfw.set_key_callback(self.window, self._on_key)
+        self.frames = 0
+
+    def _on_key(self, window: object, key: int, scancode: int, action: int, mods: int) -> None:
+        glfw = self._glfw
+        if action not in (glfw.PRESS, glfw.REPEAT):
+            return
+        if key in (glfw.KEY_ESCAPE, glfw.KEY_Q):
+            glfw.set_window_should_close(self.window, True)
+        elif key == glfw.KEY_SPACE and action == glfw.PRESS and self.on_pause is not None:
+            self.paused = not self.paused
+            self.on_pause(self.paused)
+        elif key == glfw.KEY_LEFT:
+            self.camera.orbit(-ORBIT_STEP_RAD, 0.0)
+        elif key == glfw.KEY_RIGHT:
+            self.camera.orbit(ORBIT_STEP_RAD, 0.0)
+        elif key == glfw.KEY_UP:
+            self.camera.orbit(0.0, ORBIT_STEP_RAD)
+        elif key == glfw.KEY_DOWN:
+            self.camera.orbit(0.0, -ORBIT_STEP_RAD)
+
+    @property
+    def should_close(self) -> bool:
+        """The user asked to quit."""
+        return bool(self._glfw.window_should_close(self.window))
+
+    def run(
+        self,
+        clock: Callable[[], float],
+        points_at: Callable[[float], np.ndarray | None],
+        parents: np.ndarray,
+        *,
+        beats: Callable[[], tuple[float, ...]],
+        title: Callable[[], str],
+        done: Callable[[], bool],
+    ) -> None:
+        """Draw until the user quits or ``done()``: the pose at ``clock()`` every frame.
+
+        Parameters
+        ----------
+        clock : callable -> float [s]
+            The audio clock (what is being heard).
+        points_at : callable(t_s) -> np.ndarray [shape=(P, 3)] or None
+            Joint and end-site positions [m] planned for time ``t_s``.
+        parents : np.ndarray [shape=(P,)], int
+        beats, title, done : callables
+            Recent beat times [s], the window title, and whether the session has ended.
+        """
+        glfw = self._glfw
+        last_title = 0.0
+        last = time.perf_counter()
+        points: np.ndarray | None = None
+        while not self.should_close and not done():
+            now = time.perf_counter()
+            dt, last = now - last, now
+            t = clock()
+            new = points_at(t)
+            if new is not None:
+                points = new
+            width, height = glfw.get_framebuffer_size(self.window)
+            if width > 0 and height > 0:
+                self.ctx.screen.use()
+                self.ctx.viewport = (0, 0, width, height)
+                if points is not None:
+                    self.camera.update(framing_target(points), dt)
+                    self.scene.draw(
+                        points,
+                        parents,
+                        size=(width, height),
+                        camera=self.camera,
+                        flash=beat_flash(t, beats()),
+                    )
+                else:
+                    self.ctx.clear(*self.scene.background)
+                glfw.swap_buffers(self.window)
+                self.frames += 1
+            if now - last_title > 0.25:
+                glfw.set_window_title(self.window, title())
+                last_title = now
+            glfw.poll_events()
+
+    def close(self) -> None:
+        """Release the GL objects and the window."""
+        self.scene.release()
+        self._glfw.destroy_window(self.window)
+        self._glfw.terminate()

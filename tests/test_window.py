@@ -1,0 +1,88 @@
+"""The glfw window under Xvfb (issue 6): ``dance play`` shows the dancer, then exits by itself."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from offline.signals import drum_pattern
+from tests.cli_helpers import ROOT
+from tests.pulse_helpers import PulseServer
+
+
+def screenshot(display: str) -> tuple[np.ndarray, dict[str, tuple[int, int, int, int]]]:
+    """The root window as RGB, and the geometry (x, y, w, h) of each named top-level window."""
+    from Xlib import X
+    from Xlib import display as xdisplay
+
+    d = xdisplay.Display(display)
+    try:
+        root = d.screen().root
+        g = root.get_geometry()
+        raw = root.get_image(0, 0, g.width, g.height, X.ZPixmap, 0xFFFFFFFF)
+        img = np.frombuffer(raw.data, dtype=np.uint8).reshape(g.height, g.width, 4)
+        rgb = img[..., 2::-1].copy()  # BGRX -> RGB
+        windows = {}
+        for child in root.query_tree().children:
+            name = child.get_wm_name()
+            if not name:
+                continue
+            geo = child.get_geometry()
+            pos = root.translate_coords(child, 0, 0)
+            windows[str(name)] = (pos.x, pos.y, geo.width, geo.height)
+        return rgb, windows
+    finally:
+        d.close()
+
+
+@pytest.fixture(scope="module")
+def groove(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    y, _ = drum_pattern(120, 7.0, sr=44100, phase_s=0.1, style="rock", rng=np.random.default_rng(6))
+    path = tmp_path_factory.mktemp("groove") / "groove.wav"
+    sf.write(path, y, 44100)
+    return path
+
+
+def test_play_opens_a_window_showing_the_dancer(
+    xvfb: str, pulse_server: PulseServer, groove: Path, tmp_path: Path
+) -> None:
+    env = dict(pulse_server.env, DISPLAY=xvfb, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "realtime_dance", "play", str(groove), "--cache", str(tmp_path)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    shot, windows = None, {}
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+        img, wins = screenshot(xvfb)
+        dance = {k: v for k, v in wins.items() if k.startswith("dance")}
+        if dance and "BPM" in next(iter(dance)):  # beats are coming: the dancer dances
+            shot, windows = img, dance
+            break
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert shot is not None, f"no window titled 'dance - ... BPM' appeared; {out} {err}"
+    x, y, w, h = next(iter(windows.values()))
+    view = shot[y : y + h, x : x + w].astype(int)
+    # the dancer: warm bones and pale joints; the floor grid is thin, grey-blue lines
+    r, g, b = view[..., 0], view[..., 1], view[..., 2]
+    distinct = (r - b > 50) | (np.minimum(np.minimum(r, g), b) > 170)
+    rows = slice(int(0.1 * h), int(0.8 * h))
+    centre = distinct[rows, int(0.35 * w) : int(0.65 * w)].sum()
+    sides = distinct[rows, : int(0.15 * w)].sum() + distinct[rows, int(0.85 * w) :].sum()
+    assert centre > 300, "nothing drawn in the middle of the window"
+    assert centre > 3 * sides, (
+        f"the dancer is not framed: {centre} px in the middle, {sides} at the sides"
+    )
+    assert "beats" in out  # the session summary: it ended by itself at the end of the file
