@@ -115,3 +115,16 @@ def test_demo_without_a_display_writes_the_video(tmp_path: Path, cache: str) -> 
     assert info["video"] is not None and info["audio"] is not None
     demo_s = sf.info(str(ROOT / "assets" / "music" / "demo.ogg")).duration
     assert abs(int(info["frames"]) - demo_s * 10) <= 1
+
+
+def test_no_opengl_is_a_clear_error(ten_seconds: Path, tmp_path: Path, cache: str) -> None:
+    """EGL finds no driver (glvnd pointed at nothing): exit 2, one line, no file."""
+    out = tmp_path / "x.mp4"
+    r = run_dance(
+        "render", str(ten_seconds), "-o", str(out), "--size", "128x96", "--cache", cache,
+        cwd=tmp_path, env={"__EGL_VENDOR_LIBRARY_FILENAMES": str(tmp_path / "none.json")},
+    )  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "OpenGL" in lines[0] and "scripts/setup.sh" in lines[0]
+    assert not out.exists()
