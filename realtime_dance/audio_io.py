@@ -562,6 +562,8 @@ class PacedFeeder(_FileFeeder):
 
     def __init__(self, y: np.ndarray, ring: RingBuffer, *, samplerate: int) -> None:
         super().__init__(y, ring, samplerate=samplerate)
+        self.paused = False
+        """While True no frames are fed and the clock holds (the window's space bar)."""
         self._halt = threading.Event()
         self._thread = threading.Thread(target=self._run, name="PacedFeeder", daemon=True)
 
@@ -569,6 +571,11 @@ class PacedFeeder(_FileFeeder):
         t0 = time.monotonic()
         sr = self.samplerate
         while not self.finished.is_set():
+            if self.paused:  # the window's space bar: hold the clock, then carry on
+                held = time.monotonic()
+                while self.paused and not self._halt.wait(0.01):
+                    pass
+                t0 += time.monotonic() - held
             # the block ending at frame `due` may be written at t0 + due / sr
             due = self._frames + self.block
             wait = t0 + due / sr - time.monotonic()

@@ -71,9 +71,9 @@ def run_with_window(
     starts. It closes by itself when the session ends (the end of the file), and closing
     it ends the session.
     """
-    from realtime_dance.audio_io import PlaybackStream
+    from realtime_dance.audio_io import PacedFeeder, PlaybackStream
     from realtime_dance.render.pose import pose_points, skeleton_parents
-    from realtime_dance.render.window import DanceWindow
+    from realtime_dance.render.window import DanceWindow, SmoothClock
     from realtime_dance.session import LiveStatus, run_session
 
     window = DanceWindow(title="dance")
@@ -91,7 +91,7 @@ def run_with_window(
         finally:
             status.finished.set()
 
-    if isinstance(source, PlaybackStream):
+    if isinstance(source, PlaybackStream | PacedFeeder):
         window.on_pause = lambda paused: setattr(source, "paused", paused)
     names = [c.name for c in picker.db.clips]
 
@@ -109,7 +109,7 @@ def run_with_window(
     thread.start()
     try:
         window.run(
-            source.clock_s,
+            SmoothClock(source.clock_s),
             points_at,
             skeleton_parents(picker.skeleton),
             beats=lambda: status.beats_s,

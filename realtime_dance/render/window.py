@@ -29,6 +29,34 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+class SmoothClock:
+    """The audio clock made steady for drawing.
+
+    An output stream's frame count advances in bursts (PortAudio fills its 0.2 s buffer
+    a few blocks at a time), so the raw clock stands still and then jumps by up to ~30 ms.
+    Between updates this clock runs on at wall-clock speed from the last reading, never
+    more than :data:`MAX_AHEAD_S` ahead of the audio clock, never backwards, and stops when
+    the audio clock stops (a pause).
+    """
+
+    MAX_AHEAD_S = 0.04
+
+    def __init__(self, clock: Callable[[], float]) -> None:
+        self._clock = clock
+        self._audio = -np.inf
+        self._wall = 0.0
+        self._shown = -np.inf
+
+    def __call__(self) -> float:
+        audio = self._clock()
+        wall = time.perf_counter()
+        if audio != self._audio:
+            self._audio, self._wall = audio, wall
+        guess = min(self._audio + (wall - self._wall), self._audio + self.MAX_AHEAD_S)
+        self._shown = max(self._shown, guess)
+        return float(self._shown)
+
+
 def framing_target(points: np.ndarray) -> np.ndarray:
     """Where the camera looks: above the root, half-way up the body [m] (any skeleton size)."""
     root = points[0]
