@@ -86,3 +86,60 @@ def test_play_opens_a_window_showing_the_dancer(
         f"the dancer is not framed: {centre} px in the middle, {sides} at the sides"
     )
     assert "beats" in out  # the session summary: it ended by itself at the end of the file
+
+
+def _press(display: str, keysym_name: str, at: tuple[int, int]) -> None:
+    """Move the pointer to ``at`` (focus follows it without a window manager), press a key."""
+    from Xlib import XK, X
+    from Xlib import display as xdisplay
+    from Xlib.ext import xtest
+
+    d = xdisplay.Display(display)
+    try:
+        xtest.fake_input(d, X.MotionNotify, x=at[0], y=at[1])
+        code = d.keysym_to_keycode(XK.string_to_keysym(keysym_name))
+        xtest.fake_input(d, X.KeyPress, code)
+        xtest.fake_input(d, X.KeyRelease, code)
+        d.sync()
+    finally:
+        d.close()
+
+
+def _title(display: str) -> str:
+    _, wins = screenshot(display)
+    names = [k for k in wins if k.startswith("dance")]
+    return names[0] if names else ""
+
+
+def test_space_pauses_and_q_quits(xvfb: str, pulse_server: PulseServer, tmp_path: Path) -> None:
+    y, _ = drum_pattern(100, 30.0, sr=44100, phase_s=0.1, rng=np.random.default_rng(1))
+    song = tmp_path / "long.wav"
+    sf.write(song, y, 44100)
+    env = dict(pulse_server.env, DISPLAY=xvfb, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "realtime_dance", "play", str(song), "--cache", str(tmp_path)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while "BPM" not in _title(xvfb) and time.monotonic() < deadline:
+            time.sleep(0.3)
+        assert "BPM" in _title(xvfb)
+        _press(xvfb, "space", (200, 200))
+        time.sleep(0.6)
+        assert _title(xvfb).endswith("paused")
+        _press(xvfb, "space", (200, 200))
+        time.sleep(0.6)
+        assert not _title(xvfb).endswith("paused")
+        t0 = time.monotonic()
+        _press(xvfb, "q", (200, 200))
+        _, err = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert time.monotonic() - t0 < 5  # long before the 30 s file ends
