@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from offline.errors import DanceError
 from realtime_dance import __version__
+from realtime_dance.stream_cli import add_commands, add_library_options
 
 if TYPE_CHECKING:
     from offline.motion.database import MotionDatabase
@@ -300,12 +301,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sy.add_argument("audio", metavar="AUDIO", help="a WAV, FLAC, OGG or MP3 file")
     sy.add_argument("-o", "--output", metavar="OUT.bvh", required=True, help="the dance to write")
-    sy.add_argument(
-        "--motions",
-        metavar="DIR",
-        default=str(DEFAULT_MOTIONS),
-        help="the motion library (default: the one shipped in assets/motions)",
-    )
     sy.add_argument("--report", metavar="OUT.json", help="chosen pieces, scores, timings, metrics")
     sy.add_argument(
         "--pin",
@@ -316,7 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
         "dance analyze lists them); repeatable",
     )
     sy.add_argument("--plot", metavar="PNG", help="music and motion rhythm and intensity (Fig. 10)")
-    _add_cache_option(sy)
+    add_library_options(sy, DEFAULT_MOTIONS)
     sy.set_defaults(func=cmd_synth)
 
     mp = sub.add_parser(
@@ -328,8 +323,6 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("clip", metavar="CLIP", help="a .bvh file (or a CMU .amc beside its .asf)")
     mp.add_argument("--plot", metavar="PNG", required=True, help="the figure to write")
     mp.set_defaults(func=cmd_motion_plot)
-
-    from realtime_dance.stream_cli import add_commands
 
     add_commands(sub, DEFAULT_MOTIONS)
     return parser

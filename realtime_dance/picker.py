@@ -309,13 +309,8 @@ class Picker:
 
     def _root_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Placed root position (3,) and root rotation (4,) of ``move`` at music time ``t_s``."""
-        motion = self.db.clips[move.clip].motion
-        c = float(np.clip(move.clip_time(t_s), 0.0, motion.duration_s))
-        one = motion.sample(np.array([c]))
-        yaw, oc, ow = move.place
-        root = ow + quat_apply(yaw, one.root_positions[0] - oc)
-        root[_UP] = one.root_positions[0, _UP]
-        return root, quat_mul(yaw, one.rotations[0, 0])
+        root, rot = self._pose_of(move, t_s)
+        return root, rot[0]
 
     def _commit(
         self,

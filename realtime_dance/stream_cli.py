@@ -223,31 +223,34 @@ def cmd_live(args: argparse.Namespace) -> int:
     return _finish(stats, args.events)
 
 
-def cmd_render(args: argparse.Namespace) -> int:
-    """``dance render AUDIO -o OUT.mp4``: the dance as a video with the music."""
+def _render(args: argparse.Namespace, audio: str | Path, mode: str, tail: str) -> int:
     from realtime_dance.render.video import parse_size, render_video
 
     result = render_video(
-        args.audio,
+        audio,
         args.output,
         motions=args.motions,
-        mode=args.mode,
+        mode=mode,
         size=parse_size(args.size),
         fps=args.fps,
         cache=args.cache,
     )
     print(
         f"wrote {result.path} ({result.duration_s:.1f} s, {result.frames} frames, H.264 + AAC) "
-        f"in {result.seconds:.1f} s"
+        + tail.format(seconds=result.seconds)
     )
     return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    """``dance render AUDIO -o OUT.mp4``: the dance as a video with the music."""
+    return _render(args, args.audio, args.mode, "in {seconds:.1f} s")
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """``dance demo``: the demo song and the default motions, in a window or as demo.mp4."""
     from offline.audio import load_audio
     from realtime_dance import audio_io
-    from realtime_dance.render.video import parse_size, render_video
     from realtime_dance.render.window import display_available
     from realtime_dance.session import EventLog, make_ring
 
@@ -255,20 +258,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if args.headless or not display_available():
         if not args.headless:
             print("no display: rendering the demo as a video instead")
-        result = render_video(
-            song,
-            args.output,
-            motions=args.motions,
-            mode="streaming",
-            size=parse_size(args.size),
-            fps=args.fps,
-            cache=args.cache,
-        )
-        print(
-            f"wrote {result.path} ({result.duration_s:.1f} s, {result.frames} frames, "
-            "H.264 + AAC): open it with any video player"
-        )
-        return 0
+        return _render(args, song, "streaming", "- open it with any video player")
     y, sr = load_audio(song, sr=None)
     picker = _picker(args.motions, args.cache)
     ring = make_ring(sr, 1)
@@ -291,7 +281,8 @@ def cmd_devices(args: argparse.Namespace) -> int:
     return 0
 
 
-def _common(p: argparse.ArgumentParser, default_motions: Path) -> None:
+def add_library_options(p: argparse.ArgumentParser, default_motions: Path) -> None:
+    """``--motions DIR`` and ``--cache DIR``, as every command that dances takes them."""
     p.add_argument(
         "--motions",
         metavar="DIR",
@@ -299,18 +290,27 @@ def _common(p: argparse.ArgumentParser, default_motions: Path) -> None:
         help="the motion library (default: the one shipped in assets/motions)",
     )
     p.add_argument(
+        "--cache",
+        metavar="DIR",
+        help="where the motion library's analysis is cached "
+        "(default: $DANCE_CACHE_DIR or ~/.cache/realtime-dance)",
+    )
+
+
+def _video_options(p: argparse.ArgumentParser, note: str = "") -> None:
+    p.add_argument("--size", default="1280x720", metavar="WxH", help=f"{note}default 1280x720")
+    p.add_argument("--fps", type=float, default=30.0, metavar="N", help=f"{note}default 30")
+
+
+def _common(p: argparse.ArgumentParser, default_motions: Path) -> None:
+    add_library_options(p, default_motions)
+    p.add_argument(
         "--events",
         metavar="OUT.jsonl",
         help="write every beat (t_s, emitted_at_s), committed segment and played key-pose "
         "as JSON lines ('-' for standard output)",
     )
     p.add_argument("--headless", action="store_true", help="no window (the default with --fast)")
-    p.add_argument(
-        "--cache",
-        metavar="DIR",
-        help="where the motion library's analysis is cached "
-        "(default: $DANCE_CACHE_DIR or ~/.cache/realtime-dance)",
-    )
 
 
 def add_commands(sub: argparse._SubParsersAction, default_motions: Path) -> None:
@@ -372,15 +372,8 @@ def add_commands(sub: argparse._SubParsersAction, default_motions: Path) -> None
         help="offline: the dance of `dance synth`; streaming: the streaming picker fed as if "
         "live (default offline)",
     )
-    rn.add_argument("--size", default="1280x720", metavar="WxH", help="default 1280x720")
-    rn.add_argument("--fps", type=float, default=30.0, metavar="N", help="default 30")
-    rn.add_argument(
-        "--motions",
-        metavar="DIR",
-        default=str(default_motions),
-        help="the motion library (default: the one shipped in assets/motions)",
-    )
-    rn.add_argument("--cache", metavar="DIR", help="where the library's analysis is cached")
+    _video_options(rn)
+    add_library_options(rn, default_motions)
     rn.set_defaults(func=cmd_render)
 
     dm = sub.add_parser(
@@ -389,15 +382,8 @@ def add_commands(sub: argparse._SubParsersAction, default_motions: Path) -> None
     )
     dm.add_argument("--headless", action="store_true", help="write the video, open no window")
     dm.add_argument("-o", "--output", default="demo.mp4", metavar="OUT.mp4", help="(headless)")
-    dm.add_argument("--size", default="1280x720", metavar="WxH", help="(headless) video size")
-    dm.add_argument("--fps", type=float, default=30.0, metavar="N", help="(headless) frame rate")
-    dm.add_argument(
-        "--motions",
-        metavar="DIR",
-        default=str(default_motions),
-        help="the motion library (default: the one shipped in assets/motions)",
-    )
-    dm.add_argument("--cache", metavar="DIR", help="where the library's analysis is cached")
+    _video_options(dm, "(headless) ")
+    add_library_options(dm, default_motions)
     dm.set_defaults(func=cmd_demo)
 
     dv = sub.add_parser("devices", help="list the capture devices")

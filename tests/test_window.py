@@ -49,18 +49,24 @@ def groove(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def test_play_opens_a_window_showing_the_dancer(
-    xvfb: str, pulse_server: PulseServer, groove: Path, tmp_path: Path
-) -> None:
-    env = dict(pulse_server.env, DISPLAY=xvfb, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "realtime_dance", "play", str(groove), "--cache", str(tmp_path)],
+def _play_in_window(
+    song: Path, xvfb: str, pulse: PulseServer, cache: Path
+) -> subprocess.Popen[str]:
+    """``dance play SONG`` (a window, sound into the null sink) as a user starts it."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "realtime_dance", "play", str(song), "--cache", str(cache)],
         cwd=ROOT,
-        env=env,
+        env=dict(pulse.env, DISPLAY=xvfb, PYTHONPATH=str(ROOT)),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def test_play_opens_a_window_showing_the_dancer(
+    xvfb: str, pulse_server: PulseServer, groove: Path, tmp_path: Path
+) -> None:
+    proc = _play_in_window(groove, xvfb, pulse_server, tmp_path)
     shot, windows = None, {}
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and proc.poll() is None:
@@ -115,15 +121,7 @@ def test_space_pauses_and_q_quits(xvfb: str, pulse_server: PulseServer, tmp_path
     y, _ = drum_pattern(100, 30.0, sr=44100, phase_s=0.1, rng=np.random.default_rng(1))
     song = tmp_path / "long.wav"
     sf.write(song, y, 44100)
-    env = dict(pulse_server.env, DISPLAY=xvfb, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "realtime_dance", "play", str(song), "--cache", str(tmp_path)],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = _play_in_window(song, xvfb, pulse_server, tmp_path)
     try:
         deadline = time.monotonic() + 30
         while "BPM" not in _title(xvfb) and time.monotonic() < deadline:
