@@ -285,6 +285,7 @@ class _PortAudioSource(AudioSource):
     """Shared by the two PortAudio streams: opening, start/stop, error messages."""
 
     _kind = "input"
+    _advice = _LIST_DEVICES
     _stream: Any = None
 
     def _open(self, stream_class: str, device: str | int | None, latency: float | str) -> None:
@@ -307,10 +308,16 @@ class _PortAudioSource(AudioSource):
                 finished_callback=self.finished.set,
             )
         except (sd.PortAudioError, ValueError) as e:
-            raise AudioError(
-                f"cannot open {self._kind} device {self.device_name} at {self.samplerate} Hz "
-                f"with {self.ring.channels} channel(s): {_one_line(e)}; {_LIST_DEVICES}"
-            ) from e
+            none = not _devices(self._kind)
+            why = (
+                f"there is no {self._kind} device (no sound card or sound server)"
+                if none
+                else (
+                    f"cannot open {self._kind} device {self.device_name} at {self.samplerate} Hz "
+                    f"with {self.ring.channels} channel(s): {_one_line(e)}"
+                )
+            )
+            raise AudioError(f"{why}; {self._advice}") from e
         self._started = False
         self._stopped = False
 
@@ -329,7 +336,7 @@ class _PortAudioSource(AudioSource):
         except self._sd.PortAudioError as e:
             raise AudioError(
                 f"cannot start {self._kind} device {self.device_name}: {_one_line(e)}; "
-                f"{_LIST_DEVICES}"
+                f"{self._advice}"
             ) from e
         self._started = True
 
@@ -465,6 +472,7 @@ class PlaybackStream(_PortAudioSource):
     """
 
     _kind = "output"
+    _advice = "play without sound, paced by the clock, with --no-audio-out"
 
     def __init__(
         self,

@@ -165,3 +165,25 @@ def test_silent_file_is_refused(tmp_path: Path, cache: str) -> None:
     assert r.returncode == 2
     assert "silent" in r.stderr.lower()
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "advice"),
+    [
+        (["play", str(DEMO), "--headless"], "--no-audio-out"),
+        (["live", "--headless", "--duration", "2"], "dance devices"),
+    ],
+)
+def test_no_sound_device_is_a_clear_error(
+    args: list[str], advice: str, tmp_path: Path, cache: str
+) -> None:
+    """No sound card and no sound server (PULSE_SERVER points at nothing): exit 2, one line."""
+    out = tmp_path / "ev.jsonl"
+    r = run_dance(
+        *args, "--events", str(out), "--cache", cache, cwd=tmp_path,
+        env={"PULSE_SERVER": f"unix:{tmp_path}/no-server", "DISPLAY": ""},
+    )  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "device" in lines[0] and advice in lines[0]
+    assert not out.exists()
