@@ -223,6 +223,24 @@ def _normalised_envelope(D: np.ndarray, fps: float) -> np.ndarray:
     return np.maximum(D - local, 0.0)
 
 
+def beat_salience(D: np.ndarray, *, fps: float) -> np.ndarray:
+    """The envelope the beat trackers pick beats from: ``D`` less its local mean (about one
+    second, negative part cut off), smoothed by a Gaussian of one frame, in units of its
+    standard deviation. Used by :func:`track_beats_frames` and by the streaming tracker.
+
+    Parameters
+    ----------
+    D : np.ndarray [shape=(T,)]
+    fps : float > 0 [frames / s]
+
+    Returns
+    -------
+    np.ndarray [shape=(T,)], float64, non-negative
+    """
+    x = gaussian_filter1d(_normalised_envelope(np.asarray(D, dtype=np.float64), fps), 1.0)
+    return x / (x.std() + 1e-12)
+
+
 def tempo_autocorrelation(D: np.ndarray, *, fps: float) -> np.ndarray:
     """Autocorrelation of the onset envelope, ``r(tau) = sum_t D'(t) D'(t + tau)``.
 
@@ -477,8 +495,7 @@ def track_beats_frames(
     -------
     beats : np.ndarray [shape=(n_beats,)], float64 [frames], increasing
     """
-    x = gaussian_filter1d(_normalised_envelope(np.asarray(D, dtype=np.float64), fps), 1.0)
-    x = x / (x.std() + 1e-12)
+    x = beat_salience(D, fps=fps)
     n = x.shape[0]
     period = tempo.period_frames
     lo, hi = max(1, int(np.floor(0.8 * period))), int(np.ceil(1.25 * period))

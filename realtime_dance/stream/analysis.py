@@ -11,7 +11,7 @@ import numpy as np
 
 from offline.cqt import hop_length_for
 from offline.errors import ParameterError
-from offline.intensity import FLOOR, MELODY_FROM_BIN, spectral_peaks
+from offline.intensity import FLOOR, segment_intensity
 from realtime_dance.stream.beats import Beat, OnlineBeatTracker
 from realtime_dance.stream.cqt import REFERENCE_SR, SlidingCQT
 from realtime_dance.stream.onset import OnlineOnset
@@ -36,33 +36,26 @@ class RunningIntensity:
     def __init__(self, freqs_hz: np.ndarray, *, fps: float) -> None:
         self.freqs_hz = np.asarray(freqs_hz, dtype=np.float64)
         self._n = max(1, round(INTENSITY_WINDOW_S * fps))
-        self._ring = np.zeros((self._n, self.freqs_hz.size), dtype=np.float64)
-        self._sum = np.zeros(self.freqs_hz.size, dtype=np.float64)
-        self._weights = self.freqs_hz[MELODY_FROM_BIN:] ** 2
+        self._ring = np.zeros((self._n, self.freqs_hz.size), dtype=np.float32)
         self.reset()
 
     def reset(self) -> None:
         """Forget the stream."""
         self._ring[:] = 0.0
-        self._sum[:] = 0.0
         self._count = 0
 
     def push(self, X: np.ndarray) -> None:
         """Add one CQT frame (shape ``(K,)``)."""
-        i = self._count % self._n
-        self._sum -= self._ring[i]
-        self._ring[i] = X
-        self._sum += self._ring[i]
+        self._ring[self._count % self._n] = X
         self._count += 1
 
     def value(self) -> float:
         """The intensity of the window now (log10 units, as Eq. 21)."""
+        # the mean spectrum does not depend on the order of the frames: the ring will do
         m = min(self._count, self._n)
         if m == 0:
             return float(np.log10(FLOOR))
-        peaks = spectral_peaks(self._sum / m)
-        power = float(np.sum(peaks[MELODY_FROM_BIN:] ** 2 * self._weights))
-        return float(np.log10(power + FLOOR))
+        return segment_intensity(self._ring, 0, m, freqs_hz=self.freqs_hz)
 
 
 class StreamAnalyzer:

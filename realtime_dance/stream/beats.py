@@ -31,10 +31,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 
 from offline.errors import ParameterError
-from offline.rhythm import BPM_MAX, BPM_MIN, TIGHTNESS, estimate_tempo
+from offline.rhythm import BPM_MAX, BPM_MIN, TIGHTNESS, beat_salience, estimate_tempo
 
 WINDOW_S: float = 8.0
 """Onset history the tempo is estimated from [s]."""
@@ -282,11 +281,7 @@ class OnlineBeatTracker:
     def _envelope(self) -> tuple[np.ndarray, int]:
         """The history less its local mean, smoothed, unit deviation; and its first frame."""
         n = min(self._w, self._active, self.n_frames)
-        raw = self._history(n)
-        local = uniform_filter1d(raw, size=max(3, round(self.fps)), mode="nearest")
-        x = gaussian_filter1d(np.maximum(raw - local, 0.0), 1.0)
-        sd = float(x.std())
-        return (x / sd if sd > 0 else x), self.n_frames - n
+        return beat_salience(self._history(n), fps=self.fps), self.n_frames - n
 
     def _audit_phase(self, period: float) -> bool:
         """Whether the off-beat grid has beaten ours by :data:`PHASE_SWITCH` for long enough.

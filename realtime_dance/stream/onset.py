@@ -79,8 +79,11 @@ class OnlineOnset:
         self._nxt = np.zeros(k, dtype=np.float32)  # compressed X(t)
         self._prev_pow = np.zeros(k, dtype=np.float32)
         self._tmp = np.zeros(k, dtype=np.float32)
+        self._rise = np.zeros(k, dtype=np.float32)
+        self._ok = np.zeros(k, dtype=bool)
         self._perc_prev: np.ndarray | None = None
         self._perc_cur: np.ndarray | None = None
+        self._perc_tmp = np.zeros(0, dtype=np.float32)
         self.reset()
 
     def reset(self) -> None:
@@ -90,8 +93,6 @@ class OnlineOnset:
         self._nxt[:] = 0.0
         self._peak = 0.0
         self._perc_peak = 0.0
-        self._perc_prev = None
-        self._perc_cur = None
         self._flux_cur = 0.0
         self._n_in = 0
         self.n_out = 0
@@ -122,13 +123,21 @@ class OnlineOnset:
         # shift: X(t-2) <- X(t-1) <- X(t)
         self._prev, self._cur, self._nxt = self._cur, self._nxt, self._prev
         self._compress(X, peak, self._nxt)
-        comp_p = np.log1p(P * (self.gain / perc_peak)) if perc_peak > 0 else np.zeros_like(P)
-        flux_t = (
-            float(np.maximum(comp_p - self._perc_cur, 0.0).sum())
-            if self._perc_cur is not None
-            else 0.0
-        )
-        self._perc_prev, self._perc_cur = self._perc_cur, comp_p
+        if self._perc_cur is None or self._perc_cur.shape != P.shape:
+            # the band's size is known at the first frame; buffers are made once, then reused
+            self._perc_cur = np.zeros_like(P)
+            self._perc_prev = np.zeros_like(P)
+            self._perc_tmp = np.zeros_like(P)
+            first = True
+        else:
+            first = self._n_in == 0
+        assert self._perc_prev is not None
+        self._perc_prev, self._perc_cur = self._perc_cur, self._perc_prev
+        self._compress(P, perc_peak, self._perc_cur)
+        flux_t = 0.0
+        if not first:
+            np.subtract(self._perc_cur, self._perc_prev, out=self._perc_tmp)
+            flux_t = float(np.sum(self._perc_tmp, where=self._perc_tmp > 0))
         n_in = self._n_in
         self._n_in += 1
         if n_in == 0:
@@ -143,9 +152,10 @@ class OnlineOnset:
             np.maximum(pp[:-1], self._prev[1:], out=pp[:-1])
             # Eq. 17: where X(t) and X(t+1) both reach PrevPow, d = max(X(t), X(t+1)) - PrevPow
             lo = np.minimum(self._cur, self._nxt, out=self._tmp)
-            ok = lo >= pp
-            rise = np.maximum(self._cur, self._nxt) - pp
-            tonal = float(rise[ok].sum())
+            np.greater_equal(lo, pp, out=self._ok)
+            rise = np.maximum(self._cur, self._nxt, out=self._rise)
+            rise -= pp
+            tonal = float(np.sum(rise, where=self._ok))
         flux = self._flux_cur
         self._flux_cur = flux_t
         self.tonal = tonal
