@@ -265,8 +265,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     source: audio_io.AudioSource
     try:
         source = audio_io.PlaybackStream(y, ring, samplerate=sr)
-    except DanceError as e:
-        print(f"no sound ({e}); dancing in silence")
+    except DanceError:
+        print("no sound device to play the song on: the dancer dances in silence")
         source = audio_io.PacedFeeder(y, ring, samplerate=sr)
     with EventLog(None) as events, _quiet_portaudio():
         stats = run_with_window(source, picker, events)
