@@ -93,8 +93,9 @@ class Candidate:
     score : float in [0, 1]
         Rhythm agreement (see the module notes).
     intensity : float > 0 [rad / s]
-        Mean instant intensity (Eq. 5) over the clip span, times ``1 / s`` since playing
-        a clip faster makes it more intense.
+        Mean instant intensity (Eq. 5) over the clip span, times ``s``: with ``s`` clip
+        seconds per music second the clip plays ``s`` times as fast, and its joints turn
+        ``s`` times as many radians per (music) second.
     """
 
     slot: int
@@ -209,7 +210,7 @@ def _span_intensity(clip: ClipAnalysis, start_s: float, stretch: float, span_s: 
     b = int(np.ceil((start_s + stretch * span_s) * fps)) + 1
     values = f.instant_intensity[max(0, a) : min(f.instant_intensity.size, b)]
     mean = float(values.mean()) if values.size else 0.0
-    return max(mean, 1e-6) / stretch
+    return max(mean, 1e-6) * stretch  # s clip seconds per music second: s times as fast
 
 
 def find_candidates(
