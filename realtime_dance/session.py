@@ -72,7 +72,6 @@ class SessionStats:
     audio_s: float = 0.0
     wall_s: float = 0.0
     leads_s: list[float] = field(default_factory=list)
-    hop_costs_s: list[float] = field(default_factory=list)
     pick_costs_s: list[float] = field(default_factory=list)
     fallbacks: dict[str, int] = field(default_factory=dict)
     dropped_frames: int = 0
@@ -163,7 +162,8 @@ def run_session(
     check : callable, optional
         Raises when the device has failed (``CaptureStream.check``).
     collect_costs : bool
-        Record the cost of every hop and every picker decision (benchmarks).
+        Record the cost of every picker decision (benchmarks; per-hop costs are timed
+        directly on a StreamAnalyzer there).
     stop : threading.Event, optional
         Set by another thread (the window closing) to end the session early.
     status : LiveStatus, optional
@@ -179,7 +179,6 @@ def run_session(
     emitted_keyposes = -1  # index of the last move whose key-pose was reported
     stalled = stall is None
     t_wall = time.perf_counter()
-    hop_s = analyzer.cqt.hop_length / sr
 
     def clock() -> float:
         return source.clock_s()
@@ -201,11 +200,7 @@ def run_session(
                 if loud.size:
                     heard = True
                     events.write({"type": "sound", "t_s": round((fed + loud[0]) / sr, 5)})
-            t0 = time.perf_counter()
             beats = analyzer.push(mono)
-            if collect_costs:
-                hops = max(1, round(n / (hop_s * sr)))
-                stats.hop_costs_s.extend([(time.perf_counter() - t0) / hops] * hops)
             fed += n
             now = clock()
             for beat in beats:

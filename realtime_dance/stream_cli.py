@@ -314,7 +314,7 @@ def _common(p: argparse.ArgumentParser, default_motions: Path) -> None:
 
 
 def add_commands(sub: argparse._SubParsersAction, default_motions: Path) -> None:
-    """Register ``play``, ``live`` and ``devices`` on the ``dance`` parser."""
+    """Register ``play``, ``live``, ``render``, ``demo`` and ``devices`` on the ``dance`` parser."""
     pl = sub.add_parser(
         "play",
         help="play a music file and dance to it as it plays (the streaming path)",
