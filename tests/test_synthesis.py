@@ -75,6 +75,30 @@ def test_key_poses_land_on_beats(dance, music, library) -> None:  # type: ignore
     assert snapped >= 0.5 * music.beats_s.size * 0.5
 
 
+def test_time_warp_snaps_key_poses_holds_them_and_stays_monotone() -> None:
+    from offline.synthesis.candidates import Candidate, Slot
+    from offline.synthesis.synthesize import time_map
+
+    beats = np.arange(4) * 0.5  # 120 BPM, slot 0-2 s
+    slot = Slot(0, 0, 0.0, 2.0, beats)
+    cand = Candidate(0, 0, 3.0, 1.0, False, 1.0, 1.0)
+    keys = np.array([3.0, 3.54, 3.97, 4.52])  # within 70 ms of the beats' clip times
+    t = np.linspace(0.0, 2.0, 2001)
+    held = time_map(cand, slot, keys, t, dwell=0.5)
+    plain = time_map(cand, slot, keys, t, dwell=0.0)
+    for warp in (held, plain):
+        # every key-pose on its beat, and the clip never runs backwards
+        np.testing.assert_allclose(np.interp(beats, t, warp), keys, atol=1e-9)
+        assert np.all(np.diff(warp) > 0)
+    speed_held, speed_plain = np.gradient(held, t), np.gradient(plain, t)
+    on = np.searchsorted(t, beats[1:3])
+    # on a matched beat the clip plays at half the speed the plain warp gives it ...
+    np.testing.assert_allclose(speed_held[on], 0.5 * speed_plain[on], rtol=0.02)
+    # ... and makes the time up between beats
+    mid = np.searchsorted(t, 0.75)
+    assert speed_held[mid] > 1.1 * speed_plain[mid]
+
+
 def test_pin_puts_the_clip_where_asked(music, library) -> None:  # type: ignore[no-untyped-def]
     free = synthesize(music, library)
     seg = 1

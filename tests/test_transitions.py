@@ -164,16 +164,45 @@ def test_posture_is_c2_across_a_seam_between_two_static_poses() -> None:
     d1, d2 = np.diff(ang), np.diff(ang, 2)
     # a hard cut jumps by 80 degrees in one frame and so does its second difference
     assert np.abs(np.diff(hard)).max() > 79 and np.abs(np.diff(hard, 2)).max() > 79
-    # the blend: 80 degrees over 0.5 s; a min-jerk curve peaks at 1.875x the mean speed
-    assert np.abs(d1).max() < 1.875 * 80 / 59 + 0.01
-    # second difference of the min-jerk curve: 80 * 5.77 / 59**2 = 0.13 degrees
-    assert np.abs(d2).max() < 0.14
+    # each side takes half the jump, 40 degrees over 29.5 frames by a min-jerk offset:
+    # speed peaks at 1.875x its mean, the second difference at 5.77x (0.265 degrees; the
+    # short quintic over the seam's +-12 frames adds a little)
+    assert np.abs(d1).max() < 1.875 * 40 / 29.5 + 0.01
+    assert np.abs(d2).max() < 0.28
+    # it passes the midpoint pose at the seam
+    assert ang[s - 1] == pytest.approx(50, abs=0.1) and ang[s] == pytest.approx(50, abs=0.1)
     # untouched outside the window, exact at the window's end frames
     np.testing.assert_allclose(ang[: s - 30], 10, atol=1e-9)
     np.testing.assert_allclose(ang[s + 30 :], 90, atol=1e-9)
     # C2 at the window's edges: the second difference grows from ~0 (a C1-only cubic
-    # smoothstep would start with 80 * 6 / 59**2 = 0.14 degrees)
-    assert abs(d2[s - 31]) < 0.01 and abs(d2[s + 28]) < 0.01
+    # smoothstep would start with 40 * 6 / 29.5**2 = 0.28 degrees)
+    assert abs(d2[s - 31]) < 0.03 and abs(d2[s + 28]) < 0.03
+
+
+def test_a_seam_between_two_stops_stays_a_stop() -> None:
+    # the outgoing piece slows into a stop at its last frame, the incoming one starts from
+    # a stop in another pose: the dance's key-poses sit exactly there, on a slot's first
+    # beat, so the blend must not move fastest at the seam (a window-replacing spline did)
+    n = 90
+    u = np.arange(n) / (n - 1)
+    into_stop = 10 + 50 * (1 - (1 - u) ** 2)  # 10 -> 60 degrees, speed falling to 0
+    out_of_stop = 80 + 50 * u**2  # 80 -> 130 degrees, speed rising from 0
+    base = still_motion(cmu_like_skeleton(), n, fps=FPS)
+    a = with_joint_rotation(
+        base, "lForeArm", Rotation.from_euler("y", into_stop[:, None], degrees=True)
+    )
+    b = with_joint_rotation(
+        base, "lForeArm", Rotation.from_euler("y", out_of_stop[:, None], degrees=True)
+    )
+    out, seams = join_pieces([a, b], blend_s=0.25)
+    s = int(seams[0])
+    speed = np.abs(np.diff(elbow_angle_deg(out)))  # degrees per frame
+    window = speed[s - 30 : s + 30]
+    # the stop is kept: the slowest frames of the window are at the seam ...
+    assert abs(int(np.argmin(window)) - 30) <= 2
+    assert speed[s - 2 : s + 2].max() < 0.25 * window.max()
+    # ... and the pose there is the midpoint of the two stops
+    assert elbow_angle_deg(out)[s] == pytest.approx(70, abs=1.0)
 
 
 def test_long_way_round_is_avoided() -> None:
@@ -199,7 +228,8 @@ def test_short_pieces_shrink_the_window() -> None:
     ang = elbow_angle_deg(out)
     # the 9-frame middle piece gives each seam 5 frames, its frame 4 is kept as it is
     assert ang[int(seams[0]) + 4] == pytest.approx(40, abs=1e-9)
-    assert np.abs(np.diff(ang)).max() < 40 * 1.875 / 34 + 0.01
+    # the first seam's sides are 30 and 5 frames: the long side takes 29/33 of the jump
+    assert np.abs(np.diff(ang)).max() < 1.875 * 40 * 29 / 33 / 29.5 + 0.01
     # a hard cut when blending is off
     out0, _ = join_pieces([a, b, c], blend_s=0.0)
     assert np.abs(np.diff(elbow_angle_deg(out0))).max() == pytest.approx(40, abs=1e-6)

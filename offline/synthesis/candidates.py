@@ -14,6 +14,7 @@ when they are within :data:`TOLERANCE_S` of each other (in music time). Eq. 22's
 ``F_R^Music F_R^Motion / (F_R^Music + F_R^Motion)`` gives 1/2 per coincidence; we divide by
 half the number of impulses of both trains, ``score = 2 hits / (n_beats + n_keyposes)``, so
 that 1 means every beat has a key-pose and every key-pose a beat, whatever the slot length.
+A half-time candidate's score is that against its own beats times :data:`HALF_TIME_WEIGHT`.
 Offsets ``f_o`` are not scanned frame by frame: a good candidate has a key-pose on the
 slot's first beat, so each key-pose of each clip is tried as that anchor.
 """
@@ -45,6 +46,13 @@ slot would be left with none, in which case its best ones are kept."""
 SCORE_MARGIN: float = 0.2
 """Candidates more than this below their slot's best rhythm score are dropped too: rhythm
 first, and the intensity matching chooses among the well-timed."""
+
+HALF_TIME_WEIGHT: float = 0.8
+"""A half-time candidate's Eq. 22 score (against its every-second beat) is multiplied by
+this: it leaves every other beat without a key-pose, so it is taken only where it fits
+clearly better than any on-beat one. At 1 the intensity matching chose half-time for
+50-73 % of the slots of the pieces at 104-120 BPM, and their key-pose hit F (against all
+beats) stayed at 0.59-0.75; at 0.8, 0-24 % and 0.72-0.85 (benchmarks/synthesis.py)."""
 
 
 @dataclass(frozen=True)
@@ -257,6 +265,8 @@ def find_candidates(
                     continue
                 a = anchors[ok]
                 sc = rhythm_scores(a, float(s), target, keys, slot.duration_s)
+                if half:
+                    sc = sc * HALF_TIME_WEIGHT
                 for start, score in zip(a, sc, strict=True):
                     found.append(
                         Candidate(

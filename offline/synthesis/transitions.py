@@ -13,22 +13,30 @@ it neither slides nor gets stuck. Here, in three steps (all in the file's y-up a
    comes back as it was (with a plain "equal" the seam would hold the root still for one
    frame). The turn is about the piece's first root position; the root height is the
    piece's own (it encodes the floor contact) and is blended like the posture.
-2. **C2 posture blend.** Around each seam, ``h = round(blend_s * fps)`` frames on each
-   side are replaced by a quintic Hermite curve per joint that matches the outgoing
-   piece's pose, velocity and acceleration at the window start (its frame ``-h``) and the
-   incoming piece's at the window end (its frame ``h - 1``); the two end frames keep their
-   values, so the result is C2 across both window edges and the seam. Rotations live in a
-   local chart: rotation vectors (log map) relative to the seam's midpoint pose (the slerp
-   half-way between the outgoing last and incoming first pose), with quaternion signs kept
-   continuous walking away from the seam, so no joint goes the long way round. The root
-   position (after placement) and any other position channels use the same curve.
-   Velocity and acceleration come from a local cubic least-squares fit over +-30 ms of the
-   placed, unblended piece (plain second differences of 120 Hz capture are too noisy).
+2. **C2 posture blend that keeps each piece's own motion.** The jump at a seam, channel by
+   channel (rotations as rotation vectors, the log map, in a local chart around the seam's
+   midpoint pose, the slerp half-way between the outgoing last and incoming first pose,
+   with quaternion signs kept continuous walking away from the seam; the root position
+   after placement; other position channels), is fitted in value, velocity and
+   acceleration as a quadratic step ``J(t)`` on top of one cubic shared by both sides over
+   +-60 ms (one-sided fits would extrapolate capture noise into the step). Then over
+   ``h = round(blend_s * fps)`` frames on each side the outgoing piece gets
+   ``+J(t) / 2 g`` and the incoming piece ``-J(t) / 2 g``, ``g = 1 - min_jerk`` falling
+   from 1 at the seam to 0 at the window's edge with zero slope and curvature at both
+   ends: C2 at the seam and at both edges, and each piece's own motion shows through the
+   window. This departs from a spline that replaces the window (our first version, and one
+   reading of the paper's "spline function considering the first and second order
+   differential"): such a curve moves fastest at the seam, and the seams are where the
+   dance's key-poses are, on the slot's first beat; it wiped out 40-90 % of them
+   (benchmarks/synthesis.py). With the offset, a seam between two stops is still a stop.
+   Last, the +-:data:`SEAM_SMOOTH_S` around the seam are replaced by a C2 quintic fitted to
+   the frames just outside: there two takes' capture noise meets, and 120 Hz capture noise
+   alone has third differences above the clips' 95th-percentile jerk.
    A piece shorter than a window pair gives each of its seams at most half of its frames
    (``(n + 1) // 2``; a first or last piece at most all of them), so windows never
-   overlap; with ``blend_s = 0`` (or a 1-frame side) the seam is a hard cut after
-   placement. Frames are neither added nor dropped: the result has ``sum(len(p))``
-   frames, so the music timing is kept.
+   overlap; a side of one frame takes none of the jump (the other side takes all of it);
+   with ``blend_s = 0`` the seam is a hard cut after placement. Frames are neither added
+   nor dropped: the result has ``sum(len(p))`` frames, so the music timing is kept.
 3. **Foot pinning** (optional, off by default: see :data:`PIN_FEET`). Blending joint angles
    and the root independently makes a planted foot drift (a few cm when the two poses
    differ, see the tests). After the blend, a foot whose ankle is low and slow in the
@@ -79,6 +87,12 @@ PIN_FADE_S = 0.1
 PIN_CATCHUP_MPS = 1.5
 """Largest speed the fading correction may add to a foot [m/s]: a foot held where one
 piece planted it catches up with the blend over ``1.875 * gap / PIN_CATCHUP_MPS``."""
+
+SEAM_SMOOTH_S = 0.1
+"""Each side of the seam that the final short quintic replaces [s] (at most the window)."""
+
+JUMP_FIT_S = 0.06
+"""Each side of the seam over which its jump is fitted (:func:`_seam_jump`) [s]."""
 
 DERIV_HALF_WIDTH_S = 0.03
 """Half-width of the local cubic fit that estimates velocity and acceleration [s]."""
@@ -259,7 +273,12 @@ def _blend_seam(
     h_a: int,
     h_b: int,
 ) -> tuple[int, int]:
-    """Replace frames strictly inside the window by the quintic; returns its end frames."""
+    """Replace frames strictly inside the window by a C2 quintic; returns its end frames.
+
+    The quintic matches the outgoing piece's pose, velocity and acceleration at the window
+    start (its frame ``-h_a``) and the incoming piece's at the window end (its frame
+    ``h_b - 1``); velocity and acceleration from a local cubic least-squares fit over
+    +-:data:`DERIV_HALF_WIDTH_S`."""
     fps = a.fps
     dt = 1.0 / fps
     m = max(1, round(DERIV_HALF_WIDTH_S * fps))
@@ -304,6 +323,122 @@ def _blend_seam(
         ta, tb = a.local_translations(), b.local_translations()
         out_trans[i0 + 1 : i1] = curve(ta[lo_a:], tb[:hi_b])
     return i0, i1
+
+
+def _seam_jump(
+    xa: np.ndarray, xb: np.ndarray, dt: float, fit_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The jump at a seam in value, velocity and acceleration of samples (n, ...).
+
+    ``xa`` ends with the outgoing piece's last frame, ``xb`` starts with the incoming
+    piece's first; the seam is half a frame after ``xa[-1]``. Over ``fit_s`` on each side
+    one least-squares cubic plus a quadratic step at the seam is fitted, so both sides share
+    the smooth part and the step is what is left: one-sided fits would extrapolate the
+    capture noise into the step. With fewer than 3 frames on a side only the value jumps.
+    """
+    k = max(1, round(fit_s / dt))
+    ka, kb = min(k, xa.shape[0]), min(k, xb.shape[0])
+    zeros = np.zeros(xa.shape[1:])
+    if ka < 3 or kb < 3:
+        return xb[0] - xa[-1], zeros, zeros.copy()
+    t = np.concatenate([np.arange(-ka, 0) + 0.5, np.arange(kb) + 0.5]) * dt
+    step = (t > 0).astype(np.float64)
+    design = np.column_stack([t**0, t, t**2, t**3, step, step * t, 0.5 * step * t**2])
+    rows = np.concatenate([xa[xa.shape[0] - ka :], xb[:kb]]).reshape(ka + kb, -1)
+    coef = np.linalg.lstsq(design, rows, rcond=None)[0]
+    j = coef[4:7].reshape((3, *xa.shape[1:]))
+    return j[0], j[1], j[2]
+
+
+def _offset_seam(
+    out_root: np.ndarray,
+    out_rot: np.ndarray,
+    out_trans: np.ndarray | None,
+    a: Motion,
+    b: Motion,
+    seam: int,
+    h_a: int,
+    h_b: int,
+) -> tuple[int, int]:
+    """Cancel the seam's jump by smooth offsets added to both pieces; returns the window ends.
+
+    The jump of each channel at the seam (half a frame after ``a``'s last frame), in value,
+    velocity and acceleration, is the quadratic ``J(t) = J0 + J1 t + J2 t^2 / 2``; the
+    outgoing side gets ``+w J(t) g(|t| / T_a)``, the incoming side ``-(1 - w) J(t) g(t / T_b)``
+    with ``g = 1 - min_jerk`` and ``w`` the outgoing side's share by window length (1/2 for
+    equal windows), so the sum is C2 at the seam and at both window edges, and each piece's
+    own motion (its stops) shows through the window."""
+    fps = a.fps
+    dt = 1.0 / fps
+    m = max(1, round(DERIV_HALF_WIDTH_S * fps))
+    na = a.n_frames
+    i0, i1 = seam - h_a, seam + h_b - 1
+    if h_a <= 1 and h_b <= 1:
+        return i0, i1
+    lo_a = max(0, na - h_a - m)
+    hi_b = min(b.n_frames, h_b + m)
+    # times of the window frames from the seam [s]; the seam is half a frame before b[0]
+    ta = (np.arange(na - h_a, na) - na + 0.5) * dt
+    tb = (np.arange(h_b) + 0.5) * dt
+    ga = 1.0 - _min_jerk(-ta / max((h_a - 0.5) * dt, 1e-12)) if h_a > 1 else np.zeros(h_a)
+    gb = 1.0 - _min_jerk(tb / max((h_b - 0.5) * dt, 1e-12)) if h_b > 1 else np.zeros(h_b)
+    # each side takes its share of the jump by its window's length (all of it if the other
+    # side has a single frame)
+    share_a = (h_a - 1) / (h_a + h_b - 2)
+
+    def offsets(xa_: np.ndarray, xb_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        j0, j1, j2 = _seam_jump(xa_, xb_, dt, JUMP_FIT_S)
+        shape = (-1,) + (1,) * j0.ndim
+
+        def jump(t: np.ndarray) -> np.ndarray:
+            t = t.reshape(shape)
+            return j0 + j1 * t + 0.5 * j2 * t * t
+
+        off_a = share_a * ga.reshape(shape) * jump(ta)
+        off_b = (share_a - 1.0) * gb.reshape(shape) * jump(tb)
+        return xa_[xa_.shape[0] - h_a :] + off_a, xb_[:h_b] + off_b
+
+    qa_end, qb_start = a.rotations[-1], b.rotations[0]
+    flip = np.where(np.sum(qa_end * qb_start, -1, keepdims=True) < 0, -1.0, 1.0)
+    ref = _normalize(qa_end + flip * qb_start)
+    ref_inv = _conj(ref)
+    rel_a = _sign_continuous(quat_mul(ref_inv[None], a.rotations[lo_a:]), na - lo_a - 1)
+    rel_b = _sign_continuous(quat_mul(ref_inv[None], b.rotations[:hi_b]), 0)
+    ra, rb = offsets(_log(rel_a), _log(rel_b))
+    out_rot[i0:seam] = quat_mul(ref[None], _exp(ra))
+    out_rot[seam : i1 + 1] = quat_mul(ref[None], _exp(rb))
+    pa_, pb_ = offsets(a.root_positions[lo_a:], b.root_positions[:hi_b])
+    out_root[i0:seam], out_root[seam : i1 + 1] = pa_, pb_
+    if out_trans is not None:
+        la, lb = a.local_translations(), b.local_translations()
+        ta_, tb_ = offsets(la[lo_a:], lb[:hi_b])
+        out_trans[i0:seam], out_trans[seam : i1 + 1] = ta_, tb_
+    return i0, i1
+
+
+def _smooth_seam(
+    out_root: np.ndarray,
+    out_rot: np.ndarray,
+    out_trans: np.ndarray | None,
+    like: Motion,
+    seam: int,
+    k_a: int,
+    k_b: int,
+) -> None:
+    """Replace ``k_a`` frames before and ``k_b`` from the seam by a quintic, in place.
+
+    The same C2 quintic as :func:`_blend_seam`, fitted to the offset-blended frames
+    around it: it evens out where two takes' capture noise meets."""
+    fps = like.fps
+    m = max(1, round(DERIV_HALF_WIDTH_S * fps))
+    lo, hi = max(0, seam - k_a - m - 1), min(out_root.shape[0], seam + k_b + m + 1)
+
+    def part(a: int, b: int) -> Motion:
+        trans = None if out_trans is None else out_trans[a:b].copy()
+        return Motion(like.skeleton, fps, out_root[a:b].copy(), out_rot[a:b].copy(), trans)
+
+    pa, pb = part(lo, seam), part(seam, hi)
+    _blend_seam(out_root, out_rot, out_trans, pa, pb, seam, k_a, k_b)
 
 
 # ---------------------------------------------------------------- feet
@@ -568,7 +703,8 @@ PIN_FEET: bool = False
 """Default of :func:`join_pieces`' ``pin_feet``. Off: on the 10 reference pieces with the
 salsa library the pinning's catch-up, when a foot lifts after being held, put knee jerks of
 up to 2.4x the clips' 95th percentile at some seams, while the plain C2 blend kept every
-seam under 0.3x and skated less (benchmarks/synthesis.py)."""
+seam under 0.3x and skated less (benchmarks/synthesis.py, measured with the first,
+window-replacing blend; the offset blend skates less still)."""
 
 
 def join_pieces(
@@ -632,11 +768,15 @@ def join_pieces(
     out_trans = np.concatenate([p.local_translations() for p in placed]) if has_trans else None
 
     h = round(blend_s * first.fps)
+    ks = round(SEAM_SMOOTH_S * first.fps)
     windows = []
     for k, (h_a, h_b) in enumerate(_windows(lengths, h)):
-        i0, i1 = _blend_seam(
-            out_root, out_rot, out_trans, placed[k], placed[k + 1], int(seams[k]), h_a, h_b
+        seam = int(seams[k])
+        i0, i1 = _offset_seam(
+            out_root, out_rot, out_trans, placed[k], placed[k + 1], seam, h_a, h_b
         )
+        k_a, k_b = min(ks, h_a), min(ks, h_b)
+        _smooth_seam(out_root, out_rot, out_trans, first, seam, k_a, k_b)
         windows.append((i0, int(seams[k]), i1))
 
     name = first.name if len(pieces) == 1 else f"{len(pieces)} joined pieces"
