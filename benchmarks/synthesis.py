@@ -48,6 +48,9 @@ def quality(data: Path, cache: Path, n_pieces: int) -> None:
         ours = dance_metrics(dance, music, db)
         loss_rows.append([path.stem, *hit_f_losses(dance, music, db)])
         base = dance_metrics(random_dance(music, db, seed=0), music, db)
+        truth = np.loadtxt(path.with_suffix(".beats"), comments="#", ndmin=2)[:, 0]
+        kp = motion_features(body_frames(dance.motion)).keyposes_s
+        f_truth = metrics.hit_f_measure(truth, kp)[0]
         ratio = ours["beat_alignment_music_to_motion"] / max(
             base["beat_alignment_music_to_motion"], 1e-9
         )
@@ -64,6 +67,7 @@ def quality(data: Path, cache: Path, n_pieces: int) -> None:
                 fmt(base["beat_alignment_music_to_motion"]),
                 fmt(ratio, ".2f"),
                 fmt(ours["keypose_hit_f"], ".2f"),
+                fmt(f_truth, ".2f"),
                 fmt(base["keypose_hit_f"], ".2f"),
                 fmt(ours["foot_skating_ratio"]),
                 fmt(ours["source_foot_skating_ratio"]),
@@ -83,6 +87,7 @@ def quality(data: Path, cache: Path, n_pieces: int) -> None:
                 "base",
                 "x base",
                 "hit F",
+                "F annot",
                 "base F",
                 "skate",
                 "source",
@@ -99,7 +104,11 @@ def quality(data: Path, cache: Path, n_pieces: int) -> None:
         f"{checks['f']}/{n}; skating <= source + 0.02 {checks['skate']}/{n}; seam jerk <= 1.5 "
         f"{checks['jerk']}/{n}"
     )
-    print("align: music -> motion beat alignment (sigma 50 ms); base: random pieces, same joins.\n")
+    print(
+        "align: music -> motion beat alignment (sigma 50 ms); base: random pieces, same joins;\n"
+        "hit F against our tracker's beats (what the dance was made for), F annot against the\n"
+        "annotated beats.\n"
+    )
     print("Where the key-pose hit F is lost:")
     print(
         table(

@@ -99,6 +99,32 @@ def test_time_warp_snaps_key_poses_holds_them_and_stays_monotone() -> None:
     assert speed_held[mid] > 1.1 * speed_plain[mid]
 
 
+def test_the_dance_comes_to_rest_after_the_last_beat(music, library) -> None:  # type: ignore[no-untyped-def]
+    from offline.synthesis.synthesize import REST_SETTLE_S, come_to_rest
+
+    dance = synthesize(music, library)
+    moving = dance.motion
+    last = float(music.beats_s[-1]) - 4.0  # pretend the beat stops 4 s before the end
+    rested = come_to_rest(moving, last)
+    fps = moving.fps
+    t0 = round((last - REST_SETTLE_S / 2) * fps)
+    assert rested.n_frames == moving.n_frames
+    # untouched before the settle, then still from the moment it arrives
+    np.testing.assert_allclose(rested.positions()[:t0], moving.positions()[:t0], atol=1e-9)
+    pos = rested.positions()
+    arrive = round((last + REST_SETTLE_S / 2) * fps) + 1
+    assert np.abs(np.diff(pos[arrive:], axis=0)).max() < 1e-9
+    # it holds the pose the dance had on the last beat
+    at_beat = moving.positions()[round(last * fps)]
+    assert np.abs(pos[-1] - at_beat).max() < 0.02
+    # and it slows down smoothly: no frame moves faster than the dance did near there
+    speed = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max(axis=1)
+    speed0 = np.linalg.norm(np.diff(moving.positions(), axis=0), axis=-1).max(axis=1)
+    assert speed[t0 : arrive + 1].max() <= speed0[t0 - 12 : arrive + 1].max() + 1e-6
+    # the dance moved there before
+    assert speed0[arrive:].max() > 1e-3
+
+
 def test_pin_puts_the_clip_where_asked(music, library) -> None:  # type: ignore[no-untyped-def]
     free = synthesize(music, library)
     seg = 1

@@ -109,7 +109,8 @@ def dance_report(dance: Dance, music: MusicAnalysis, db: MotionDatabase) -> dict
 
 def random_dance(music: MusicAnalysis, db: MotionDatabase, *, seed: int = 0) -> Dance:
     """The baseline: a random piece of a random clip for each slot, at stretch 1, joined
-    with the same transitions as :func:`~offline.synthesis.synthesize.synthesize`."""
+    with the same transitions as :func:`~offline.synthesis.synthesize.synthesize` (and
+    coming to rest after the last beat the same way)."""
     rng = np.random.default_rng(seed)
     fps = library_fps(db)
     clips = [i for i, c in enumerate(db.clips) if abs(c.motion.fps - fps) < 1e-6]
@@ -121,5 +122,13 @@ def random_dance(music: MusicAnalysis, db: MotionDatabase, *, seed: int = 0) -> 
         room = max(0.0, db.clips[i].duration_s - slot.duration_s)
         start = float(rng.uniform(0.0, room))
         chosen.append(Candidate(slot.index, i, start, 1.0, False, 0.0, 1.0))
-    motion, seams = render(chosen, slots, db, fps=fps, duration_s=music.duration_s, snap=False)
+    motion, seams = render(
+        chosen,
+        slots,
+        db,
+        fps=fps,
+        duration_s=music.duration_s,
+        snap=False,
+        rest_from_s=float(music.beats_s[-1]),
+    )
     return Dance(motion, slots, chosen, seams, float("nan"), (np.nan, np.nan))

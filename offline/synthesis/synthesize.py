@@ -9,6 +9,7 @@
    (§6.3, Eq. 25) is found exactly.
 5. Each chosen piece is time-warped so that its key-poses land on their beats, and the
    pieces are joined with C2 transitions that carry root position and heading over (§6.4).
+   After the last beat the dance comes to rest (:func:`come_to_rest`).
 
 When no connectable sequence exists (pins can cause it), the connectivity thresholds are
 relaxed step by step and the search is run again, as the paper's "re-evaluates the motion
@@ -59,6 +60,9 @@ onto beats. On the 10 reference pieces it raised the key-pose hit F from 0.55-0.
 0.59-0.96 and music -> motion beat alignment 1.5-2x (benchmarks/synthesis.py); the
 re-detected stops had been shallow enough for the joins and the other clips' motion to
 blur."""
+REST_SETTLE_S: float = 0.5
+"""After the music's last beat the dance slows to a stop over this long [s] (see
+:func:`come_to_rest`)."""
 RELAX_STEPS: tuple[tuple[float, float], ...] = (
     (graph_mod.POSE_MIN, graph_mod.MOVE_MIN),
     (0.75, 0.2),
@@ -225,6 +229,38 @@ def time_map(
     return CubicHermiteSpline(x, y, slopes, extrapolate=True)(times_s)
 
 
+def come_to_rest(motion: Motion, last_beat_s: float, settle_s: float = REST_SETTLE_S) -> Motion:
+    """The dance slowed to a stop at its pose of the last beat, held to the end.
+
+    A song's beat stops before its file does (a last chord, a fade, silence: the reference
+    pieces have 2.5-22 s after their last beat), and a dancer who keeps stepping there
+    makes stops on no beat. The dance's own clock ``f(t)`` runs on unchanged until
+    ``t0 = last_beat_s - settle_s / 2``, then slows by ``f'(t) = 1 - smoothstep(u)``,
+    ``u = (t - t0) / settle_s``, which is C2 at both ends and arrives at ``last_beat_s``'s
+    pose as it stops. Not in the paper, whose dances end with their music clip.
+
+    Parameters
+    ----------
+    motion : Motion
+        The joined dance, frame ``f`` at ``f / fps`` music seconds.
+    last_beat_s : float [s]
+    settle_s : float > 0 [s]
+
+    Returns
+    -------
+    Motion
+        Same frame count; ``motion`` itself when the last beat is within ``settle_s / 2``
+        of its end.
+    """
+    t = motion.times_s
+    t0 = last_beat_s - 0.5 * settle_s
+    if motion.n_frames < 2 or t0 + settle_s / 2 >= t[-1] or t0 <= 0:
+        return motion
+    u = np.clip((t - t0) / settle_s, 0.0, 1.0)
+    clock = np.where(t <= t0, t, t0 + settle_s * (u - u**3 + 0.5 * u**4))
+    return motion.sample(clock)
+
+
 def library_fps(db: MotionDatabase) -> float:
     """The frame rate most of the library's clips have (the dance is made at it)."""
     return Counter(round(c.motion.fps, 6) for c in db.clips).most_common(1)[0][0]
@@ -308,7 +344,15 @@ def synthesize(
     timings["intensity"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    motion, seams = render(chosen, slots, db, fps=fps, duration_s=music.duration_s, blend_s=blend_s)
+    motion, seams = render(
+        chosen,
+        slots,
+        db,
+        fps=fps,
+        duration_s=music.duration_s,
+        blend_s=blend_s,
+        rest_from_s=float(music.beats_s[-1]),
+    )
     timings["transitions"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return Dance(motion, slots, chosen, seams, result.coefficient, used, timings)
@@ -323,10 +367,12 @@ def render(
     duration_s: float,
     blend_s: float = 0.25,
     snap: bool = True,
+    rest_from_s: float | None = None,
 ) -> tuple[Motion, np.ndarray]:
     """Time-warp each chosen piece onto its slot and join them (§6.4).
 
     With ``snap=False`` the pieces play linearly at their stretch (the benchmark baseline).
+    With ``rest_from_s`` (the last beat) the dance comes to rest there (:func:`come_to_rest`).
 
     The dance has ``round(duration_s * fps) + 1`` frames, frame ``f`` at ``f / fps`` s;
     each frame belongs to the slot whose time span holds it.
@@ -355,6 +401,8 @@ def render(
             )
         )
     joined, seams = join_pieces(pieces, blend_s=blend_s)
+    if rest_from_s is not None:
+        joined = come_to_rest(joined, rest_from_s)
     return Motion(
         joined.skeleton,
         fps,
