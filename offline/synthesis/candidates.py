@@ -50,9 +50,9 @@ first, and the intensity matching chooses among the well-timed."""
 HALF_TIME_WEIGHT: float = 0.8
 """A half-time candidate's Eq. 22 score (against its every-second beat) is multiplied by
 this: it leaves every other beat without a key-pose, so it is taken only where it fits
-clearly better than any on-beat one. At 1 the intensity matching chose half-time for
-50-73 % of the slots of the pieces at 104-120 BPM, and their key-pose hit F (against all
-beats) stayed at 0.59-0.75; at 0.8, 0-24 % and 0.72-0.85 (benchmarks/synthesis.py)."""
+clearly better than any on-beat one. At 1 the intensity matching gave half-time to 51-73 %
+of the slots of the five pieces at 104-120 BPM, whose key-pose hit F (against all beats)
+was then 0.67-0.77; at 0.8, to 5-24 % and 0.73-0.86 (benchmarks/synthesis.py)."""
 
 
 @dataclass(frozen=True)

@@ -54,12 +54,12 @@ CONTINUATION_S: float = 0.1
 simply continues it: always connectable."""
 KEYPOSE_DWELL: float = 0.5
 """How much the time warp slows a clip down as a key-pose lands on its beat: there the clip
-plays at ``1 - KEYPOSE_DWELL`` of its speed (and faster between the beats), so the stop on
-the beat is held a little and reads as one. Not in the paper, which only moves key-poses
-onto beats. On the 10 reference pieces it raised the key-pose hit F from 0.55-0.83 to
-0.59-0.96 and music -> motion beat alignment 1.5-2x (benchmarks/synthesis.py); the
-re-detected stops had been shallow enough for the joins and the other clips' motion to
-blur."""
+plays at ``1 - KEYPOSE_DWELL`` of the speed the plain (PCHIP) warp gives it, and faster
+between the beats, so the stop on the beat is held a little: a hit. Not in the paper, which
+only moves key-poses onto beats. On the 10 reference pieces (benchmarks/synthesis.py, all
+else as now) 0 -> 0.5 raised the key-pose hit F from 0.60-0.87 to 0.62-0.97 (pieces at
+>= 0.7: 7 -> 9) and music -> motion beat alignment from 1.2-2.7x the baseline's to
+3.0-7.0x."""
 REST_SETTLE_S: float = 0.5
 """After the music's last beat the dance slows to a stop over this long [s] (see
 :func:`come_to_rest`)."""
