@@ -249,12 +249,12 @@ def come_to_rest(motion: Motion, last_beat_s: float, settle_s: float = REST_SETT
     Returns
     -------
     Motion
-        Same frame count; ``motion`` itself when the last beat is within ``settle_s / 2``
-        of its end.
+        Same frame count; ``motion`` itself when the last beat is at or after its end (or
+        within ``settle_s / 2`` of its start).
     """
     t = motion.times_s
     t0 = last_beat_s - 0.5 * settle_s
-    if motion.n_frames < 2 or t0 + settle_s / 2 >= t[-1] or t0 <= 0:
+    if motion.n_frames < 2 or last_beat_s >= t[-1] or t0 <= 0:
         return motion
     u = np.clip((t - t0) / settle_s, 0.0, 1.0)
     clock = np.where(t <= t0, t, t0 + settle_s * (u - u**3 + 0.5 * u**4))

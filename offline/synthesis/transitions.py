@@ -21,7 +21,8 @@ it neither slides nor gets stuck. Here, in three steps (all in the file's y-up a
    acceleration as a quadratic step ``J(t)`` on top of one cubic shared by both sides over
    +-60 ms (one-sided fits would extrapolate capture noise into the step). Then over
    ``h = round(blend_s * fps)`` frames on each side the outgoing piece gets
-   ``+J(t) / 2 g`` and the incoming piece ``-J(t) / 2 g``, ``g = 1 - min_jerk`` falling
+   ``+J(t) / 2 g`` and the incoming piece ``-J(t) / 2 g`` (shares by window length when
+   the windows differ), ``g = 1 - min_jerk`` falling
    from 1 at the seam to 0 at the window's edge with zero slope and curvature at both
    ends: C2 at the seam and at both edges, and each piece's own motion shows through the
    window. This departs from a spline that replaces the window (our first version, and one
@@ -248,6 +249,23 @@ def _place(prev_root: np.ndarray, prev_rot0: np.ndarray, piece: Motion) -> Motio
 # ---------------------------------------------------------------- seam blending
 
 
+def _seam_chart(qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rotations either side of a seam as rotation vectors in one local chart.
+
+    ``qa`` (na, J, 4) ends with the outgoing piece's last frame, ``qb`` (nb, J, 4) starts
+    with the incoming piece's first. The chart is centred on the seam's midpoint pose (the
+    slerp half-way between those two frames), and quaternion signs are kept continuous
+    walking away from the seam, so no joint goes the long way round. Returns the centre
+    (J, 4) and the two sides' rotation vectors (na, J, 3) and (nb, J, 3)."""
+    qa_end, qb_start = qa[-1], qb[0]
+    flip = np.where(np.sum(qa_end * qb_start, -1, keepdims=True) < 0, -1.0, 1.0)
+    ref = _normalize(qa_end + flip * qb_start)
+    ref_inv = _conj(ref)[None]
+    rel_a = _sign_continuous(quat_mul(ref_inv, qa), qa.shape[0] - 1)
+    rel_b = _sign_continuous(quat_mul(ref_inv, qb), 0)
+    return ref, _log(rel_a), _log(rel_b)
+
+
 def _windows(lengths: list[int], h: int) -> list[tuple[int, int]]:
     """(frames taken from the outgoing piece, from the incoming piece) per seam.
 
@@ -296,21 +314,7 @@ def _blend_seam(
     hi_b = min(b.n_frames, h_b + m)
     anc_b = h_b - 1
 
-    # rotations in the chart around the seam's midpoint pose
-    qa_end, qb_start = a.rotations[-1], b.rotations[0]
-    flip = np.where(np.sum(qa_end * qb_start, -1, keepdims=True) < 0, -1.0, 1.0)
-    ref = _normalize(qa_end + flip * qb_start)  # (J, 4), the slerp half-way
-    ref_inv = _conj(ref)
-    rel = np.concatenate(
-        [
-            quat_mul(ref_inv[None], a.rotations[lo_a:]),
-            quat_mul(ref_inv[None], b.rotations[:hi_b]),
-        ]
-    )
-    n_side_a = na - lo_a
-    rel_a = _sign_continuous(rel[:n_side_a], n_side_a - 1)
-    rel_b = _sign_continuous(rel[n_side_a:], 0)
-    xa, xb = _log(rel_a), _log(rel_b)
+    ref, xa, xb = _seam_chart(a.rotations[lo_a:], b.rotations[:hi_b])
 
     def curve(xa_: np.ndarray, xb_: np.ndarray) -> np.ndarray:
         va, aa = _local_derivs(xa_, anc_a, dt, m)
@@ -370,13 +374,14 @@ def _offset_seam(
     own motion (its stops) shows through the window."""
     fps = a.fps
     dt = 1.0 / fps
-    m = max(1, round(DERIV_HALF_WIDTH_S * fps))
     na = a.n_frames
     i0, i1 = seam - h_a, seam + h_b - 1
     if h_a <= 1 and h_b <= 1:
         return i0, i1
-    lo_a = max(0, na - h_a - m)
-    hi_b = min(b.n_frames, h_b + m)
+    # each side's window, or the frames the jump is fitted over if that is longer
+    k_fit = round(JUMP_FIT_S * fps)
+    lo_a = na - max(h_a, min(k_fit, na))
+    hi_b = max(h_b, min(k_fit, b.n_frames))
     # times of the window frames from the seam [s]; the seam is half a frame before b[0]
     ta = (np.arange(na - h_a, na) - na + 0.5) * dt
     tb = (np.arange(h_b) + 0.5) * dt
@@ -398,13 +403,8 @@ def _offset_seam(
         off_b = (share_a - 1.0) * gb.reshape(shape) * jump(tb)
         return xa_[xa_.shape[0] - h_a :] + off_a, xb_[:h_b] + off_b
 
-    qa_end, qb_start = a.rotations[-1], b.rotations[0]
-    flip = np.where(np.sum(qa_end * qb_start, -1, keepdims=True) < 0, -1.0, 1.0)
-    ref = _normalize(qa_end + flip * qb_start)
-    ref_inv = _conj(ref)
-    rel_a = _sign_continuous(quat_mul(ref_inv[None], a.rotations[lo_a:]), na - lo_a - 1)
-    rel_b = _sign_continuous(quat_mul(ref_inv[None], b.rotations[:hi_b]), 0)
-    ra, rb = offsets(_log(rel_a), _log(rel_b))
+    ref, xa, xb = _seam_chart(a.rotations[lo_a:], b.rotations[:hi_b])
+    ra, rb = offsets(xa, xb)
     out_rot[i0:seam] = quat_mul(ref[None], _exp(ra))
     out_rot[seam : i1 + 1] = quat_mul(ref[None], _exp(rb))
     pa_, pb_ = offsets(a.root_positions[lo_a:], b.root_positions[:hi_b])
@@ -777,7 +777,7 @@ def join_pieces(
         )
         k_a, k_b = min(ks, h_a), min(ks, h_b)
         _smooth_seam(out_root, out_rot, out_trans, first, seam, k_a, k_b)
-        windows.append((i0, int(seams[k]), i1))
+        windows.append((i0, seam, i1))
 
     name = first.name if len(pieces) == 1 else f"{len(pieces)} joined pieces"
     blended = Motion(first.skeleton, first.fps, out_root, out_rot, out_trans, name)
