@@ -41,6 +41,9 @@ BPM_RANGE: tuple[float, float] = (30.0, 300.0)
 """Tempi the generators accept [beats / min]."""
 MIN_SR: int = 8000
 """Lowest sample rate accepted [Hz]."""
+SWING_RANGE: tuple[float, float] = (0.5, 0.75)
+"""Swing ratios accepted: where the off-beat eighth falls in its beat (0.5 straight, 2/3
+triplet swing, 0.75 dotted eighth + sixteenth) [fraction of a beat]."""
 
 DRUM_STYLES: dict[str, dict[str, tuple[float, ...]]] = {
     # Onsets within one 4/4 bar, in beats from the downbeat (0.0 = beat 1, 0.5 = "and" of 1).
@@ -159,6 +162,19 @@ def _check_duration(duration_s: float, phase_s: float) -> None:
         raise ParameterError(
             f"phase_s={phase_s} must be at least 0 and less than duration_s={duration_s}"
         )
+
+
+def _check_swing(swing: float) -> None:
+    lo, hi = SWING_RANGE
+    if not (math.isfinite(swing) and lo <= swing <= hi):
+        raise ParameterError(
+            f"swing={swing} must be between {lo:g} (straight) and {hi:g} (dotted) of a beat"
+        )
+
+
+def _check_count(value: float, name: str, minimum: int) -> None:
+    if not (math.isfinite(value) and int(value) == value and value >= minimum):
+        raise ParameterError(f"{name}={value} must be a whole number of beats, at least {minimum}")
 
 
 # --------------------------------------------------------------------------- building blocks
@@ -320,6 +336,13 @@ def _hat(sr: int, rng: np.random.Generator, *, decay_s: float = 0.015) -> np.nda
 _DRUM_SOUNDS = {"kick": _kick, "snare": _snare, "hat": _hat}
 
 
+def _swung(beat: float, swing: float) -> float:
+    """Beat position ``beat`` [beats] with a straight off-beat eighth (``k + 0.5``) moved to
+    ``k + swing``; every other position is returned unchanged (so 0.5 changes nothing)."""
+    k = math.floor(beat)
+    return k + swing if beat - k == 0.5 else beat
+
+
 def _render_drums(
     n: int,
     sr: int,
@@ -330,14 +353,18 @@ def _render_drums(
     rng: np.random.Generator,
     wrap: bool,
     humanise: bool = True,
+    swing: float = 0.5,
+    stop_s: float | None = None,
 ) -> dict[str, np.ndarray]:
     """The drum stems of ``style`` over ``n`` samples, each hit drawn afresh from ``rng``.
 
-    Hits at grid times before ``n / sr`` are played; with ``wrap`` the tails of the last
-    hits wrap round to the start, so the result loops seamlessly.
+    Hits at grid times before ``n / sr`` (and before ``stop_s``, when given) are played;
+    with ``wrap`` the tails of the last hits wrap round to the start, so the result loops
+    seamlessly. ``swing`` moves every onset at beat position ``k + 0.5`` to ``k + swing``
+    (see :func:`_swung`); with the default 0.5 nothing moves.
     """
     beat_s = 60.0 / bpm  # [60 s / min] / [beats / min] = [s / beat]
-    end_s = n / sr
+    end_s = n / sr if stop_s is None else min(n / sr, stop_s)
     stems = {name: np.zeros(n) for name in _DRUM_SOUNDS}
     n_bars = math.ceil((end_s - phase_s) / (BEATS_PER_BAR * beat_s))
     pattern = DRUM_STYLES[style]
@@ -345,7 +372,7 @@ def _render_drums(
     for bar in range(n_bars):
         bar_s = phase_s + bar * BEATS_PER_BAR * beat_s
         for beat in grid:
-            t_s = bar_s + beat * beat_s
+            t_s = bar_s + _swung(beat, swing) * beat_s
             if t_s >= end_s:
                 continue
             # One timing error per grid point, shared by the instruments hit together (no
@@ -421,6 +448,7 @@ def drum_pattern(
     sr: int = 22050,
     phase_s: float = 0.0,
     style: str = "rock",
+    swing: float = 0.5,
     rng: np.random.Generator,
 ) -> tuple[np.ndarray, np.ndarray]:
     """A drum kit playing one of :data:`DRUM_STYLES` from ``phase_s`` on.
@@ -431,7 +459,11 @@ def drum_pattern(
     off-beat hats), ``'half'`` (kick on 1, snare on 3, hats on eighths: a half-time feel),
     ``'shuffle'`` (rock with swung hats). Each hit is humanised by ``rng``: shifted by at
     most :data:`MAX_JITTER_S` (3 ms; instruments on the same grid point move together)
-    and made up to 10 % louder or softer; ``beats_s`` stays the exact grid.
+    and made up to 10 % louder or softer; ``beats_s`` stays the exact grid. ``swing``
+    swings the eighths of any style: every onset at beat position ``k + 0.5`` (the "and")
+    is played at ``k + swing`` instead, e.g. at 2/3 of the beat for a triplet swing, 0.3 s
+    after the beat at 120 BPM and ``swing=0.6``. ``'shuffle'`` has no onset at ``k + 0.5``
+    (its hats are already at 2/3), so ``swing`` leaves it unchanged.
 
     Parameters
     ----------
@@ -445,6 +477,9 @@ def drum_pattern(
         Time of the first downbeat [s]; bars start every ``4 * 60 / bpm`` s after it.
     style : {'rock', 'four', 'half', 'shuffle'}
         The pattern, see :data:`DRUM_STYLES` for each instrument's onsets in beats.
+    swing : float in [0.5, 0.75] [fraction of a beat]
+        Where the off-beat eighth falls within its beat; 0.5 (the default) is straight
+        and gives exactly the unswung signal.
     rng : np.random.Generator
         Source of the drum noise and the humanisation.
 
@@ -460,8 +495,11 @@ def drum_pattern(
     beats_s = beat_grid(bpm, duration_s, phase_s=phase_s)
     if style not in DRUM_STYLES:
         raise ParameterError(f"style={style!r} must be one of {sorted(DRUM_STYLES)}")
+    _check_swing(swing)
     n = round(duration_s * sr)
-    stems = _render_drums(n, sr, bpm, phase_s=phase_s, style=style, rng=rng, wrap=False)
+    stems = _render_drums(
+        n, sr, bpm, phase_s=phase_s, style=style, rng=rng, wrap=False, swing=swing
+    )
     y = _fade(sum(stems.values(), np.zeros(n)), sr=sr, out_s=0.01)
     return _normalise(y), beats_s
 
@@ -660,6 +698,315 @@ def phrase_piece(
     in_phrase_s = np.arange(bars_per_phrase * BEATS_PER_BAR) * (60.0 / bpm)
     beats_s = (boundaries_s[:-1, None] + in_phrase_s[None, :]).ravel()
     return _normalise(y), beats_s, boundaries_s, list(form)
+
+
+# ------------------------------------------------------------------ hard cases for trackers
+
+# Levels of the hard-case generators' parts in the mix, before the final normalisation.
+_RIDE_GAIN: float = 0.2
+_RIDE_DECAY_S: float = 0.05
+_COMP = _Timbre(7, 1.2, 0.8, attack_s=0.003, decay_s=0.06, sustain=0.3, release_s=0.03, gain=0.3)
+_WALK = replace(_BASS, attack_s=0.015, decay_s=0.25, sustain=0.4, release_s=0.04, gain=0.45)
+_SKANK = _Timbre(8, 1.0, 0.7, attack_s=0.003, decay_s=0.05, sustain=0.25, release_s=0.03, gain=0.4)
+_SWELL = replace(_PAD, decay_s=2.0, sustain=0.8, release_s=0.25, gain=0.35)
+_STAB_MAX_S: float = 0.2
+"""Longest chord stab of the hard cases [s]; shorter at fast tempi, so it ends before the beat."""
+SWUNG_KICK_GAIN: float = 0.25
+"""Kick level of :func:`swung_band` relative to :func:`drum_pattern`'s (a quiet jazz kick)."""
+SWUNG_SNARE_GAIN: float = 0.35
+"""Snare level of :func:`swung_band` relative to :func:`drum_pattern`'s (brushes, not sticks)."""
+INTRO_UNDER_BAND: float = 0.3
+"""Level of :func:`offbeat_intro`'s off-beat part once the band plays, relative to the intro."""
+
+# fmt: off
+# A ii-V-I-VI in F (Gm7 C7 Fmaj7 D7), one bar each: the walking bass (MIDI, one note a beat:
+# root, chord tones, then a half step into the next bar's root) and the comping chords (MIDI,
+# inside C3..C6).
+_WALKING_BASS: tuple[tuple[int, int, int, int], ...] = (
+    (43, 46, 50, 47), (48, 52, 43, 42), (41, 45, 48, 49), (50, 54, 45, 44),
+)
+_COMP_CHORDS: tuple[tuple[int, ...], ...] = (
+    (58, 62, 65, 69), (58, 62, 64, 69), (57, 60, 64, 69), (57, 60, 62, 66),
+)
+# I-vi-IV-V in C for the off-beat intro and the break's groove: the stab chords (MIDI, inside
+# C3..C6) and the bass root of each (MIDI 41..48).
+_POP_CHORDS: tuple[tuple[int, ...], ...] = ((60, 64, 67), (60, 64, 69), (60, 65, 69), (59, 62, 67))
+_POP_ROOTS: tuple[int, ...] = (48, 45, 41, 43)
+_BREAK_CHORD: tuple[int, ...] = (57, 60, 64, 67)  # Am7, the break's pad
+# fmt: on
+
+
+def _hit(y: np.ndarray, x: np.ndarray, t_s: float, sr: int) -> None:
+    """Add the sound ``x`` into ``y`` starting at ``t_s`` [s] (cut at the end)."""
+    _add(y, x, max(0, round(t_s * sr)), wrap=False)
+
+
+def _jittered(t_s: float, rng: np.random.Generator) -> float:
+    """Grid time ``t_s`` [s] humanised by at most :data:`MAX_JITTER_S` (never before 0)."""
+    return max(0.0, t_s + float(rng.uniform(-MAX_JITTER_S, MAX_JITTER_S)))
+
+
+def _velocity(rng: np.random.Generator) -> float:
+    """One humanising loudness factor, within 1 +- :data:`VELOCITY_SPREAD`."""
+    return 1.0 + float(rng.uniform(-VELOCITY_SPREAD, VELOCITY_SPREAD))
+
+
+def _stab_s(beat_s: float, room_beats: float) -> float:
+    """Length of a chord stab that must end within ``room_beats`` of a beat [s]."""
+    return min(_STAB_MAX_S, 0.9 * room_beats * beat_s)
+
+
+def swung_band(
+    bpm: float,
+    duration_s: float,
+    *,
+    sr: int = 22050,
+    swing: float = 2 / 3,
+    offbeat_accent: float = 1.3,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A swung jazz/shuffle band whose loudest onsets are the swung off-beat eighths.
+
+    Per beat ``k`` (``60 / bpm`` s long) the ride cymbal (noise above 7 kHz, 50 ms decay)
+    plays on the beat and on the swung eighth ``k + swing``; the swung eighths are
+    ``offbeat_accent`` times louder. A quiet kick (:data:`SWUNG_KICK_GAIN`) plays on 1 and
+    3, a soft snare (:data:`SWUNG_SNARE_GAIN`) on 2 and 4, a walking bass one pitched note
+    a beat (MIDI 41-54, a ii-V-I-VI in F: Gm7 C7 Fmaj7 D7, one chord a bar), and chord
+    stabs (MIDI 57-69) on the swung eighths of beats 2 and 4, short enough to end before
+    the next beat. So the off-beat carries the ride accent and the comping: a tracker that
+    follows the loudest onsets sits ``1 - swing`` of a beat early (a third at 2/3).
+    Grid points are humanised by ``rng`` as in :func:`drum_pattern` (at most
+    :data:`MAX_JITTER_S`, loudness +-10 %); ``beats_s`` stays the exact grid.
+
+    Parameters
+    ----------
+    bpm : float in [30, 300]
+        Tempo [beats / min].
+    duration_s : float > 0
+        Length of the signal [s].
+    sr : int >= 8000
+        Sample rate [Hz].
+    swing : float in [0.5, 0.75] [fraction of a beat]
+        Where the off-beat eighth falls: 2/3 is a triplet swing (0.333 s after the beat at
+        120 BPM), 0.5 straight.
+    offbeat_accent : float in (0, 4]
+        Loudness of the swung-eighth ride hits relative to the on-beat ones; above 1 the
+        off-beat is the louder.
+    rng : np.random.Generator
+        Source of the cymbal and drum noise and the humanisation.
+
+    Returns
+    -------
+    y : np.ndarray [shape=(round(duration_s * sr),)], float32, peak 0.9
+        The band, mono; the last 10 ms fade out.
+    beats_s : np.ndarray [shape=(n_beats,)], float64 [s]
+        The quarter-note grid from 0.0 s, see :func:`beat_grid`; beat ``k`` is a downbeat
+        when ``k % 4 == 0``.
+    """
+    _check_sr(sr)
+    beats_s = beat_grid(bpm, duration_s)
+    _check_swing(swing)
+    if not (math.isfinite(offbeat_accent) and 0.0 < offbeat_accent <= 4.0):
+        raise ParameterError(f"offbeat_accent={offbeat_accent} must be in (0, 4]")
+    beat_s = 60.0 / bpm  # [60 s / min] / [beats / min] = [s / beat]
+    n = round(duration_s * sr)
+    y = np.zeros(n)
+    bass: list[_Note] = []
+    comp: list[_Note] = []
+    stab_s = _stab_s(beat_s, 1.0 - swing)
+    for k, t_s in enumerate(beats_s):
+        bar, beat = divmod(k, BEATS_PER_BAR)
+        chord = bar % len(_WALKING_BASS)
+        t_on = _jittered(t_s, rng)
+        _hit(y, _RIDE_GAIN * _velocity(rng) * _hat(sr, rng, decay_s=_RIDE_DECAY_S), t_on, sr)
+        if beat % 2 == 0:
+            kick = _DRUM_GAIN["kick"] * SWUNG_KICK_GAIN * _velocity(rng) * _kick(sr, rng)
+            _hit(y, kick, t_on, sr)
+        else:
+            snare = _DRUM_GAIN["snare"] * SWUNG_SNARE_GAIN * _velocity(rng) * _snare(sr, rng)
+            _hit(y, snare, t_on, sr)
+        bass.append(_Note(t_on, beat_s, _WALKING_BASS[chord][beat], _velocity(rng)))
+        t_off = _jittered(t_s + swing * beat_s, rng)
+        if t_off >= duration_s:
+            continue
+        ride = offbeat_accent * _RIDE_GAIN * _velocity(rng)
+        _hit(y, ride * _hat(sr, rng, decay_s=_RIDE_DECAY_S), t_off, sr)
+        if beat % 2 == 1:  # the swung "and" of 2 and of 4
+            velocity = _velocity(rng)
+            comp += [_Note(t_off, stab_s, midi, velocity) for midi in _COMP_CHORDS[chord]]
+    y += _render_notes(bass, n, sr, _WALK) + _render_notes(comp, n, sr, _COMP)
+    return _normalise(_fade(y, sr=sr, out_s=0.01)), beats_s
+
+
+def _offbeat_part(
+    n: int, sr: int, beat_s: float, gains: np.ndarray, *, rng: np.random.Generator
+) -> np.ndarray:
+    """Chord stabs and a hi-hat "chick" on the off-beat eighth ``k + 0.5`` of every beat
+    ``k < len(gains)``, at level ``gains[k]``; nothing on the beats (each stab ends within
+    0.45 beat of its onset)."""
+    y = np.zeros(n)
+    stabs: list[_Note] = []
+    stab_s = _stab_s(beat_s, 0.5)
+    for k, gain in enumerate(gains):
+        t_s = _jittered((k + 0.5) * beat_s, rng)
+        velocity = float(gain) * _velocity(rng)
+        _hit(y, velocity * _DRUM_GAIN["hat"] * 2.0 * _hat(sr, rng, decay_s=0.03), t_s, sr)
+        chord = _POP_CHORDS[(k // BEATS_PER_BAR) % len(_POP_CHORDS)]
+        stabs += [_Note(t_s, stab_s, midi, velocity) for midi in chord]
+    return y + _render_notes(stabs, n, sr, _SKANK)
+
+
+def _bass_on_beats(
+    start_beat: int, stop_beat: int, beat_s: float, rng: np.random.Generator
+) -> list[_Note]:
+    """Quarter notes on the root of :data:`_POP_ROOTS` (one chord a bar, bars counted from
+    ``start_beat``) on beats ``start_beat .. stop_beat - 1``; each ends before the next beat."""
+    notes = []
+    for k in range(start_beat, stop_beat):
+        root = _POP_ROOTS[((k - start_beat) // BEATS_PER_BAR) % len(_POP_ROOTS)]
+        notes.append(_Note(_jittered(k * beat_s, rng), 0.9 * beat_s, root, _velocity(rng)))
+    return notes
+
+
+def offbeat_intro(
+    bpm: float,
+    *,
+    intro_beats: int = 16,
+    band_beats: int = 48,
+    sr: int = 22050,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """An intro that plays only on the off-beats, then a band that comes in on the beat.
+
+    Intro (``intro_beats`` beats): loud chord stabs (C Am F G, one chord a bar, MIDI
+    59-69) and a hi-hat "chick" on every off-beat eighth ``k + 0.5``, a reggae-style skank
+    with nothing on the beats: each stab ends within 0.45 beat and a chick has decayed by
+    30 dB or more when the next beat comes.
+    Band (from ``band_start_s = intro_beats * 60 / bpm``, a downbeat, for ``band_beats``
+    beats): :func:`drum_pattern`'s 'rock' kit (kick on 1 and 3, snare on 2 and 4, hats on
+    the eighths; bars counted from the band's entry) and a bass note on every beat (the
+    chord roots, MIDI 41-48), with the off-beat part going on under it at
+    :data:`INTRO_UNDER_BAND` of its level. A tracker that locks on during the intro holds
+    the off-beat; the question is how soon the band pulls it onto the beat.
+
+    Parameters
+    ----------
+    bpm : float in [30, 300]
+        Tempo [beats / min].
+    intro_beats : int >= 1
+        Length of the off-beat intro [beats].
+    band_beats : int >= 1
+        Length of the band part [beats].
+    sr : int >= 8000
+        Sample rate [Hz].
+    rng : np.random.Generator
+        Source of the drum noise and the humanisation.
+
+    Returns
+    -------
+    y : np.ndarray [shape=(round((intro_beats + band_beats) * 60 / bpm * sr),)], float32, peak 0.9
+        The piece, mono; the last 10 ms fade out.
+    beats_s : np.ndarray [shape=(intro_beats + band_beats,)], float64 [s]
+        The quarter-note grid ``k * 60 / bpm`` over the whole piece, intro included.
+    band_start_s : float [s]
+        Time of the band's first downbeat, ``beats_s[intro_beats]``.
+    """
+    _check_bpm(bpm)
+    _check_sr(sr)
+    _check_count(intro_beats, "intro_beats", 1)
+    _check_count(band_beats, "band_beats", 1)
+    intro_beats, band_beats = int(intro_beats), int(band_beats)
+    beat_s = 60.0 / bpm  # [60 s / min] / [beats / min] = [s / beat]
+    n_beats = intro_beats + band_beats
+    n = round(n_beats * beat_s * sr)
+    beats_s = np.arange(n_beats) * beat_s
+    band_start_s = float(beats_s[intro_beats])
+
+    gains = np.where(np.arange(n_beats) < intro_beats, 1.0, INTRO_UNDER_BAND)
+    offbeat = _offbeat_part(n, sr, beat_s, gains, rng=rng)
+    drums = _render_drums(n, sr, bpm, phase_s=band_start_s, style="rock", rng=rng, wrap=False)
+    bass = _render_notes(_bass_on_beats(intro_beats, n_beats, beat_s, rng), n, sr, _BASS)
+    y = offbeat + sum(drums.values(), np.zeros(n)) + bass
+    return _normalise(_fade(y, sr=sr, out_s=0.01)), beats_s, band_start_s
+
+
+def break_with_pickup(
+    bpm: float,
+    *,
+    before_beats: int = 48,
+    break_beats: int = 8,
+    after_beats: int = 48,
+    sr: int = 22050,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """A groove, a break where only a pad rings, a drum fill, and the groove again.
+
+    Groove: :func:`drum_pattern`'s 'rock' kit (kick on 1 and 3, snare on 2 and 4, hats on
+    the eighths) and a bass note on every beat (C Am F G roots, MIDI 41-48, one chord a
+    bar). Break (``break_beats`` beats from ``break_start_s``): the drums and bass stop
+    (their last hits ring out) and an Am7 pad (MIDI 57-67) swells in over a beat and
+    sustains, so nothing strikes on the grid; in its last beat a snare fill of four
+    sixteenths, louder each time, leads into the downbeat ``break_end_s`` where the groove
+    comes back on the same grid (its bars counted from there) and the pad fades.
+
+    Parameters
+    ----------
+    bpm : float in [30, 300]
+        Tempo [beats / min].
+    before_beats : int >= 1
+        Length of the groove before the break [beats].
+    break_beats : int >= 1
+        Length of the break, its pickup beat included [beats].
+    after_beats : int >= 1
+        Length of the groove after the break [beats].
+    sr : int >= 8000
+        Sample rate [Hz].
+    rng : np.random.Generator
+        Source of the drum noise and the humanisation.
+
+    Returns
+    -------
+    y : np.ndarray [shape=(round(n_beats * 60 / bpm * sr),)], float32, peak 0.9
+        The piece, mono (``n_beats = before_beats + break_beats + after_beats``); the last
+        10 ms fade out.
+    beats_s : np.ndarray [shape=(n_beats,)], float64 [s]
+        The quarter-note grid ``k * 60 / bpm`` throughout, the break included.
+    break_start_s : float [s]
+        First beat of the break, ``beats_s[before_beats]``.
+    break_end_s : float [s]
+        The downbeat where the groove comes back, ``beats_s[before_beats + break_beats]``;
+        the fill's sixteenths are at ``break_end_s - 60 / bpm * (1, 3/4, 1/2, 1/4)``.
+    """
+    _check_bpm(bpm)
+    _check_sr(sr)
+    _check_count(before_beats, "before_beats", 1)
+    _check_count(break_beats, "break_beats", 1)
+    _check_count(after_beats, "after_beats", 1)
+    before, brk, after = int(before_beats), int(break_beats), int(after_beats)
+    beat_s = 60.0 / bpm  # [60 s / min] / [beats / min] = [s / beat]
+    n_beats = before + brk + after
+    n = round(n_beats * beat_s * sr)
+    beats_s = np.arange(n_beats) * beat_s
+    break_start_s = float(beats_s[before])
+    break_end_s = float(beats_s[before + brk])
+
+    y = np.zeros(n)
+    for phase_s, stop_s in ((0.0, break_start_s), (break_end_s, None)):
+        drums = _render_drums(
+            n, sr, bpm, phase_s=phase_s, style="rock", rng=rng, wrap=False, stop_s=stop_s
+        )
+        y += sum(drums.values(), np.zeros(n))
+    bass = _bass_on_beats(0, before, beat_s, rng)
+    bass += _bass_on_beats(before + brk, n_beats, beat_s, rng)
+    y += _render_notes(bass, n, sr, _BASS)
+    # the pad: a swell over one beat (no attack transient), ringing until the groove is back
+    swell = replace(_SWELL, attack_s=beat_s)
+    pad_s = break_end_s - break_start_s + swell.release_s
+    y += _render_notes([_Note(break_start_s, pad_s, m, 1.0) for m in _BREAK_CHORD], n, sr, swell)
+    for j in range(4):  # the fill: sixteenths in the break's last beat, a crescendo
+        t_s = _jittered(break_end_s - beat_s + j * beat_s / 4, rng)
+        _hit(y, _DRUM_GAIN["snare"] * (0.55 + 0.15 * j) * _snare(sr, rng), t_s, sr)
+    return _normalise(_fade(y, sr=sr, out_s=0.01)), beats_s, break_start_s, break_end_s
 
 
 # --------------------------------------------------------------------------- the demo song
