@@ -43,6 +43,15 @@ ALTERNATION_SLOWER: float = 0.3
 """Pulses alternating weaker than this (weak / strong) are a subdivision: halve the tempo."""
 EVEN_FASTER: float = 0.65
 """Midpoints and alternate pulses both at least this strong: the beat is twice as fast."""
+SWING_RANGE: tuple[float, float] = (0.55, 0.75)
+"""Where a swung eighth may fall inside its beat [fraction of the beat]: 0.5 is straight,
+2/3 a triplet swing, 0.75 a dotted one."""
+SWING_MIN: float = 0.3
+"""A swung eighth at least this strong against the beat's own onset makes a swung beat."""
+STRAIGHT_MAX: float = 0.35
+"""...provided the straight eighth (half a beat) is weaker than this share of the swung one."""
+SWING_SUPPORT: float = 1.0
+"""Weight of a beat's swung eighth in that beat's salience (:func:`swing_support`)."""
 
 
 def compress(X: np.ndarray, *, gain: float = COMPRESSION) -> np.ndarray:
@@ -308,11 +317,15 @@ class TempoEstimate:
         Frame of the first beat of the best-fitting pulse train, in ``[0, period_frames)``.
     bpm : float
         Tempo [beats / min].
+    swing : float or None
+        Where the swung eighth falls in the beat (:data:`SWING_RANGE`), None in straight
+        time (:func:`swing_of`).
     """
 
     period_frames: float
     phase_frames: float
     bpm: float
+    swing: float | None = None
 
 
 def estimate_tempo(
@@ -382,8 +395,15 @@ def estimate_tempo(
     best_lag = float(lags[int(np.argmax(score))])
     period = _refine_period(x, best_lag)
     period = _settle_level(x, period, lag_min=lag_min, lag_max=lag_max)
+    period = _settle_swing(x, period, lag_min=lag_min)
     _, phase = _comb_score(x, period)
-    return TempoEstimate(period, phase, 60.0 * fps / period)
+    swing = swing_of(x, period, phase)
+    if swing is not None and swing < 0.5:
+        # the pulse train sits on the swung eighths: the beat is the onset the long
+        # interval follows, ``1 - swing`` of a beat later
+        phase = (phase + swing * period) % period
+        swing = 1.0 - swing
+    return TempoEstimate(period, phase, 60.0 * fps / period, swing)
 
 
 def _metrical_autocorrelation(r: np.ndarray, lags: np.ndarray) -> np.ndarray:
@@ -422,6 +442,118 @@ def pulse_contrast(x: np.ndarray, period: float) -> tuple[float, float]:
     if top <= 0:
         return 1.0, 0.0
     return min(even, odd) / top, float(mid.mean()) / float(v.mean())
+
+
+def beat_profile(x: np.ndarray, period: float, phase: float, fractions: np.ndarray) -> np.ndarray:
+    """Mean of ``x`` (max-filtered over +-2 frames) at ``phase + k * period + f * period``.
+
+    The rhythm inside one beat, averaged over every beat of the envelope: for each
+    fraction ``f`` of the beat, the mean onset strength that far after each pulse of the
+    grid (``period``, ``phase`` in frames). Straight eighths put a peak at 0.5, swung
+    ones at about 2/3 (:data:`SWING_RANGE`).
+
+    Parameters
+    ----------
+    x : np.ndarray [shape=(T,)], non-negative
+    period, phase : float [frames]
+    fractions : np.ndarray [shape=(F,)] [fractions of the beat]
+
+    Returns
+    -------
+    np.ndarray [shape=(F,)], float64
+    """
+    n = x.shape[0]
+    fractions = np.asarray(fractions, dtype=np.float64)
+    count = int((n - 1 - phase - period * float(fractions.max(initial=0.0))) // period) + 1
+    if count < 2:
+        return np.zeros(fractions.size)
+    xm = maximum_filter1d(np.asarray(x, dtype=np.float64), size=5, mode="nearest")
+    pos = phase + period * (np.arange(count)[:, None] + fractions[None, :])
+    return np.interp(pos, np.arange(n, dtype=np.float64), xm).mean(axis=0)
+
+
+def swing_of(x: np.ndarray, period: float, phase: float) -> float | None:
+    """Where the swung eighth sits in a beat of ``period`` frames, or None for straight time.
+
+    The profile of :func:`beat_profile` over the half beats ``[0.25, 0.75]``: a beat
+    is swung when the strongest point there lies in :data:`SWING_RANGE` (or mirrored,
+    in ``1 - SWING_RANGE``, for a grid that sits on the swung eighths themselves), is at
+    least :data:`SWING_MIN` of the beat's own strength, and the straight eighth at 0.5
+    is under :data:`STRAIGHT_MAX` of it, and so is its mirror image ``1 - swing`` (onsets
+    at both thirds are a triplet feel, or a straight beat read at 2/3 of its tempo). Not
+    in the paper, which assumes straight time.
+
+    Returns
+    -------
+    float or None
+        The swing fraction as seen from the grid: in ``SWING_RANGE`` when the grid is on
+        the beat (the long interval follows it), in ``1 - SWING_RANGE`` when it is on the
+        swung eighths (the short one follows).
+    """
+    fr = np.linspace(0.25, 0.75, 51)
+    prof = beat_profile(x, period, phase, np.concatenate([[0.0], fr]))
+    base, prof = prof[0], prof[1:]
+    if base <= 0:
+        return None
+    lo, hi = SWING_RANGE
+    swung = ((fr >= lo) & (fr <= hi)) | ((fr >= 1 - hi) & (fr <= 1 - lo))
+    k = int(np.argmax(np.where(swung, prof, -np.inf)))
+    straight = float(np.interp(0.5, fr, prof))
+    # the mirror image must be empty too: onsets at both 1/3 and 2/3 are triplets, or a
+    # straight beat read at 2/3 of its tempo (beats at 0, 2/3 and 4/3 of the long period)
+    mirror = float(np.interp(1.0 - fr[k], fr, prof))
+    weak = STRAIGHT_MAX * prof[k]
+    if prof[k] >= SWING_MIN * base and straight <= weak and mirror <= weak:
+        return float(fr[k])
+    return None
+
+
+def swing_support(x: np.ndarray, period: float, swing: float | None) -> np.ndarray:
+    """A beat's salience with its swung eighth's: ``x(t) + SWING_SUPPORT * x(t + swing P)``.
+
+    In swung time the eighth after a beat is often louder than the beat (a ride cymbal,
+    comping on the "and"); a tracker that follows the loudest onsets then sits on the
+    eighths, a third of a beat early. Here a beat candidate collects the onset one
+    long interval (``swing`` of the period ``P``) later; the eighth's own candidate
+    finds nothing there (``2 swing P`` after the beat lies in the next beat's short
+    interval), so the beat wins. With ``swing=None`` this returns ``x`` unchanged. Not
+    in the paper.
+
+    Parameters
+    ----------
+    x : np.ndarray [shape=(T,)]
+    period : float [frames]
+    swing : float or None [fraction of the beat]
+
+    Returns
+    -------
+    np.ndarray [shape=(T,)], float64
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if swing is None:
+        return x
+    n = x.shape[0]
+    xm = maximum_filter1d(x, size=5, mode="nearest")
+    later = np.interp(np.arange(n) + swing * period, np.arange(n, dtype=np.float64), xm, right=0.0)
+    return x + SWING_SUPPORT * later
+
+
+def _settle_swing(x: np.ndarray, period: float, *, lag_min: int) -> float:
+    """Halve a period whose half is a swung beat.
+
+    In swung time the eighth notes fall at 0 and about 2/3 of each beat, not at 0 and
+    1/2, so the metrical autocorrelation of :func:`estimate_tempo` finds no subdivision
+    under the true beat and takes the half-bar (two beats) instead: a 135 BPM swing read
+    at 67 BPM. When the half of ``period`` has a swung profile (:func:`swing_of`) the
+    half is the beat.
+    """
+    half = period / 2
+    if half < lag_min:
+        return period
+    _, phase = _comb_score(x, half)
+    if swing_of(x, half, phase) is None:
+        return period
+    return _refine_period(x, half, span=0.01, steps=11)
 
 
 def _settle_level(x: np.ndarray, period: float, *, lag_min: int, lag_max: int) -> float:
@@ -495,7 +627,7 @@ def track_beats_frames(
     -------
     beats : np.ndarray [shape=(n_beats,)], float64 [frames], increasing
     """
-    x = beat_salience(D, fps=fps)
+    x = swing_support(beat_salience(D, fps=fps), tempo.period_frames, tempo.swing)
     n = x.shape[0]
     period = tempo.period_frames
     lo, hi = max(1, int(np.floor(0.8 * period))), int(np.ceil(1.25 * period))
