@@ -50,6 +50,8 @@ SWING_MIN: float = 0.3
 """A swung eighth at least this strong against the beat's own onset makes a swung beat."""
 STRAIGHT_MAX: float = 0.35
 """...provided the straight eighth (half a beat) is weaker than this share of the swung one."""
+SWING_APART: float = 0.06
+"""How far from the swung eighth the rest of the beat starts [fraction of the beat]."""
 SWING_SUPPORT: float = 1.0
 """Weight of a beat's swung eighth in that beat's salience (:func:`swing_support`)."""
 
@@ -275,34 +277,43 @@ def tempo_prior(
     return np.exp(-0.5 * (np.log2(bpm / prior_bpm) / octaves) ** 2)
 
 
-def _comb_score(
-    x: np.ndarray, period: float, *, n_phases: int | None = None
-) -> tuple[float, float]:
-    """Best mean of ``x`` sampled on a pulse train of ``period`` frames, over phases.
+def _comb_scores(x: np.ndarray, periods: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Best mean of ``x`` sampled on a pulse train of each period, over phases.
 
-    The cross-correlation of ``x`` with a pulse train (§5.3), evaluated at every phase
-    ``0 <= phi < period`` with linear interpolation between frames.
+    The cross-correlation of ``x`` with a pulse train (§5.3): for each period ``P``
+    (frames), every phase ``0 <= phi < P`` in ``ceil(P)`` steps, with linear
+    interpolation between frames. All periods at once (one array operation).
 
     Returns
     -------
-    (score, phase) : mean value on the pulses at the best phase, and that phase [frames].
+    (scores, phases) : np.ndarray [shape=(n_periods,)] each; the mean value on the
+        pulses at the best phase, and that phase [frames].
     """
     n = x.shape[0]
-    if n_phases is None:
-        n_phases = max(1, int(np.ceil(period)))
-    phases = np.arange(n_phases) * (period / n_phases)
-    counts = np.floor((n - 1 - phases) / period).astype(int) + 1
-    m = int(counts.max())
-    pos = phases[:, None] + period * np.arange(m)[None, :]
+    periods = np.asarray(periods, dtype=np.float64)
+    n_phases = np.maximum(1, np.ceil(periods)).astype(int)
+    j = np.arange(int(n_phases.max()))
+    phases = j[None, :] * (periods / n_phases)[:, None]  # (n_periods, n_phase)
+    phase_ok = j[None, :] < n_phases[:, None]
+    m = int(np.floor((n - 1) / periods.min())) + 1
+    pos = phases[:, :, None] + periods[:, None, None] * np.arange(m)[None, None, :]
     valid = pos <= n - 1
     pos_c = np.clip(pos, 0, n - 1)
     lo = np.floor(pos_c).astype(int)
     hi = np.minimum(lo + 1, n - 1)
     frac = pos_c - lo
     vals = (1 - frac) * x[lo] + frac * x[hi]
-    sums = np.where(valid, vals, 0.0).sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
-    best = int(np.argmax(sums))
-    return float(sums[best]), float(phases[best])
+    sums = np.where(valid, vals, 0.0).sum(axis=2) / np.maximum(valid.sum(axis=2), 1)
+    sums = np.where(phase_ok, sums, -np.inf)
+    best = np.argmax(sums, axis=1)
+    rows = np.arange(periods.size)
+    return sums[rows, best], phases[rows, best]
+
+
+def _comb_score(x: np.ndarray, period: float) -> tuple[float, float]:
+    """:func:`_comb_scores` of one period: (mean value on the pulses, best phase [frames])."""
+    scores, phases = _comb_scores(x, np.array([period]))
+    return float(scores[0]), float(phases[0])
 
 
 @dataclass(frozen=True)
@@ -395,7 +406,7 @@ def estimate_tempo(
     best_lag = float(lags[int(np.argmax(score))])
     period = _refine_period(x, best_lag)
     period = _settle_level(x, period, lag_min=lag_min, lag_max=lag_max)
-    period = _settle_swing(x, period, lag_min=lag_min)
+    period = _settle_swing(x, period, lag_min=lag_min, lag_max=lag_max)
     _, phase = _comb_score(x, period)
     swing = swing_of(x, period, phase)
     if swing is not None and swing < 0.5:
@@ -445,7 +456,7 @@ def pulse_contrast(x: np.ndarray, period: float) -> tuple[float, float]:
 
 
 def beat_profile(x: np.ndarray, period: float, phase: float, fractions: np.ndarray) -> np.ndarray:
-    """Mean of ``x`` (max-filtered over +-2 frames) at ``phase + k * period + f * period``.
+    """Mean of ``x`` (max-filtered over +-1 frame) at ``phase + k * period + f * period``.
 
     The rhythm inside one beat, averaged over every beat of the envelope: for each
     fraction ``f`` of the beat, the mean onset strength that far after each pulse of the
@@ -467,7 +478,7 @@ def beat_profile(x: np.ndarray, period: float, phase: float, fractions: np.ndarr
     count = int((n - 1 - phase - period * float(fractions.max(initial=0.0))) // period) + 1
     if count < 2:
         return np.zeros(fractions.size)
-    xm = maximum_filter1d(np.asarray(x, dtype=np.float64), size=5, mode="nearest")
+    xm = maximum_filter1d(np.asarray(x, dtype=np.float64), size=3, mode="nearest")
     pos = phase + period * (np.arange(count)[:, None] + fractions[None, :])
     return np.interp(pos, np.arange(n, dtype=np.float64), xm).mean(axis=0)
 
@@ -475,13 +486,14 @@ def beat_profile(x: np.ndarray, period: float, phase: float, fractions: np.ndarr
 def swing_of(x: np.ndarray, period: float, phase: float) -> float | None:
     """Where the swung eighth sits in a beat of ``period`` frames, or None for straight time.
 
-    The profile of :func:`beat_profile` over the half beats ``[0.25, 0.75]``: a beat
-    is swung when the strongest point there lies in :data:`SWING_RANGE` (or mirrored,
-    in ``1 - SWING_RANGE``, for a grid that sits on the swung eighths themselves), is at
-    least :data:`SWING_MIN` of the beat's own strength, and the straight eighth at 0.5
-    is under :data:`STRAIGHT_MAX` of it, and so is its mirror image ``1 - swing`` (onsets
-    at both thirds are a triplet feel, or a straight beat read at 2/3 of its tempo). Not
-    in the paper, which assumes straight time.
+    The profile of :func:`beat_profile` inside the beat (``[0.1, 0.9]``): a beat is
+    swung when the strongest point of :data:`SWING_RANGE` (or of ``1 - SWING_RANGE``,
+    for a grid that sits on the swung eighths themselves) is at least :data:`SWING_MIN`
+    of the beat's own strength and everything else in the beat, more than
+    :data:`SWING_APART` from it, is under :data:`STRAIGHT_MAX` of it: the straight eighth
+    at 0.5, the mirror image ``1 - swing`` (onsets at both thirds are a triplet feel, or
+    a straight beat read at 2/3 of its tempo), any other onset (a half-bar grid holds the
+    next beat and its eighth). Not in the paper, which assumes straight time.
 
     Returns
     -------
@@ -490,7 +502,7 @@ def swing_of(x: np.ndarray, period: float, phase: float) -> float | None:
         the beat (the long interval follows it), in ``1 - SWING_RANGE`` when it is on the
         swung eighths (the short one follows).
     """
-    fr = np.linspace(0.25, 0.75, 51)
+    fr = np.linspace(0.1, 0.9, 81)
     prof = beat_profile(x, period, phase, np.concatenate([[0.0], fr]))
     base, prof = prof[0], prof[1:]
     if base <= 0:
@@ -498,12 +510,11 @@ def swing_of(x: np.ndarray, period: float, phase: float) -> float | None:
     lo, hi = SWING_RANGE
     swung = ((fr >= lo) & (fr <= hi)) | ((fr >= 1 - hi) & (fr <= 1 - lo))
     k = int(np.argmax(np.where(swung, prof, -np.inf)))
-    straight = float(np.interp(0.5, fr, prof))
-    # the mirror image must be empty too: onsets at both 1/3 and 2/3 are triplets, or a
-    # straight beat read at 2/3 of its tempo (beats at 0, 2/3 and 4/3 of the long period)
-    mirror = float(np.interp(1.0 - fr[k], fr, prof))
-    weak = STRAIGHT_MAX * prof[k]
-    if prof[k] >= SWING_MIN * base and straight <= weak and mirror <= weak:
+    # everything else in the beat must be weak: the straight eighth, the mirror image
+    # (onsets at both 1/3 and 2/3 are triplets, or a straight beat read at 2/3 of its
+    # tempo), and any other onset (a half-bar grid has the next beat and its eighth)
+    rest = np.abs(fr - fr[k]) > SWING_APART
+    if prof[k] >= SWING_MIN * base and float(prof[rest].max()) <= STRAIGHT_MAX * prof[k]:
         return float(fr[k])
     return None
 
@@ -538,22 +549,28 @@ def swing_support(x: np.ndarray, period: float, swing: float | None) -> np.ndarr
     return x + SWING_SUPPORT * later
 
 
-def _settle_swing(x: np.ndarray, period: float, *, lag_min: int) -> float:
-    """Halve a period whose half is a swung beat.
+def _settle_swing(x: np.ndarray, period: float, *, lag_min: int, lag_max: int) -> float:
+    """Move to the metrical level whose beat is swung, where the pulses say so.
 
     In swung time the eighth notes fall at 0 and about 2/3 of each beat, not at 0 and
     1/2, so the metrical autocorrelation of :func:`estimate_tempo` finds no subdivision
-    under the true beat and takes the half-bar (two beats) instead: a 135 BPM swing read
-    at 67 BPM. When the half of ``period`` has a swung profile (:func:`swing_of`) the
-    half is the beat.
+    under the true beat. A fast swing is then read at its half-bar (a 135 BPM swing at
+    67 BPM) and a slow one at twice its tempo, the grid on beats and swung eighths
+    alike (a 90 BPM swing at 180). Of ``period``, its double and its half, the slowest
+    level with a swung profile (:func:`swing_of`) is the beat: the double of a swung beat
+    has the beat itself at 0.5 (straight), while the half of one looks swung too (its
+    grid on beats and eighths). A straight beat looks swung at none of the three.
     """
-    half = period / 2
-    if half < lag_min:
-        return period
-    _, phase = _comb_score(x, half)
-    if swing_of(x, half, phase) is None:
-        return period
-    return _refine_period(x, half, span=0.01, steps=11)
+    for level in (2.0, 1.0, 0.5):
+        other = level * period
+        if not lag_min <= other <= lag_max:
+            continue
+        if level != 1.0:  # the profile smears over a long piece unless the period is exact
+            other = _refine_period(x, other, span=0.01, steps=41)
+        _, phase = _comb_score(x, other)
+        if swing_of(x, other, phase) is not None:
+            return other
+    return period
 
 
 def _settle_level(x: np.ndarray, period: float, *, lag_min: int, lag_max: int) -> float:
@@ -578,7 +595,7 @@ def _settle_level(x: np.ndarray, period: float, *, lag_min: int, lag_max: int) -
 def _refine_period(x: np.ndarray, lag: float, *, span: float = 0.04, steps: int = 41) -> float:
     """Period within ``lag * (1 +- span)`` whose best-phased pulse train collects most of ``x``."""
     cands = lag * (1.0 + np.linspace(-span, span, steps))
-    scores = [_comb_score(x, p)[0] for p in cands]
+    scores, _ = _comb_scores(x, cands)
     return float(cands[int(np.argmax(scores))])
 
 

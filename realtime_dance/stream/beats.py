@@ -24,6 +24,18 @@ current period nudges it (a quarter of the way); a different tempo is taken afte
 :data:`FLIP_AFTER` more agreeing than disagreeing estimates (8 s or more). A stretch of
 :data:`SILENCE_S` below :data:`SILENCE_LEVEL` stops the beats; they resume, re-anchored,
 after :data:`RELOCK_S` of sound.
+
+The phase has a judge (:meth:`OnlineBeatTracker._judge`): once per beat the grid is
+compared with the grids a half and a third of a beat away, on the same pulse-train
+cross-correlation of the recent envelope that the offline estimator uses (swung beats
+scored with :func:`offline.rhythm.swing_support`), and with a slowly leaking sum of
+the same comparison over the whole song. During the first :data:`FREE_S` of sound the
+best grid is taken at once (a first grid is published within about two seconds and
+re-decided freely through the first bars); after that a grid that has held for a
+while is left only on :data:`JUDGE_AFTER` beats in a row of clear evidence
+(:data:`JUDGE_RATIO`) that the long sum agrees with, so an off-beat intro is left as
+soon as the band comes in, and a syncopated passage mid-song does not pull a grid that
+the whole song has confirmed.
 """
 
 from __future__ import annotations
@@ -31,16 +43,27 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from offline.errors import ParameterError
-from offline.rhythm import BPM_MAX, BPM_MIN, TIGHTNESS, beat_salience, estimate_tempo
+from offline.rhythm import (
+    BPM_MAX,
+    BPM_MIN,
+    TIGHTNESS,
+    beat_salience,
+    estimate_tempo,
+    swing_support,
+)
 
 WINDOW_S: float = 8.0
-"""Onset history the tempo is estimated from [s]."""
+"""Onset history the tempo is estimated from, and the swing measured on [s]."""
+LONG_S: float = 60.0
+"""Onset history the phase judge's long comb reads [s]."""
 TEMPO_EVERY_S: float = 0.25
 """Interval between tempo estimates [s]."""
-MIN_TEMPO_S: float = 2.5
-"""Sound needed before the first tempo estimate [s]."""
+MIN_TEMPO_S: float = 1.5
+"""Sound needed before the first tempo estimate [s]; until :data:`WINDOW_S` of it has been
+heard the slowest tempo searched is the one of which two periods fit the history."""
 MIN_LEAD_S: float = 0.25
 """A beat is published at least this long before it happens [s] (and at least half a beat)."""
 COMB_BEATS: int = 8
@@ -61,10 +84,26 @@ SILENCE_LEVEL: float = 1e-4
 """CQT magnitude below which a frame is silent (a full-scale sine reads 0.5)."""
 SILENCE_S: float = 1.0
 """Silence that stops the beats [s]."""
-PHASE_SWITCH: float = 1.2
-"""The half-beat-later grid must collect this many times more onset to take over."""
-PHASE_AFTER: int = 8
-"""Beats in a row it must do so."""
+FREE_S: float = 10.0
+"""Sound after a (re-)anchor during which tempo and phase are re-decided freely [s]."""
+JUDGE_OFFSETS: tuple[float, ...] = (0.5, 1.0 / 3.0, 2.0 / 3.0)
+"""Grids the judge weighs against the current one [fractions of a beat later]; the thirds
+only in swung time, where a grid may sit on the swung eighths."""
+JUDGE_LOCAL: float = 0.06
+"""Each other grid is scored at its best within this fraction of a beat."""
+SWING_VOTES: int = 8
+"""Net tempo estimates that must find swung time (2 s of them) before the judge takes the
+swing into account, and as many straight ones before it stops."""
+FREE_RATIO: float = 1.2
+"""During :data:`FREE_S`, another grid's comb must beat the current one's by this ratio."""
+JUDGE_RATIO: float = 1.15
+"""After :data:`FREE_S`, another grid's comb must beat the current one's by this ratio..."""
+JUDGE_AFTER: int = 2
+"""...on this many beats in a row, and its long sum must be ahead."""
+LONG_DECAY: float = 1.0
+"""Per-beat weight ratio of the judge's long comb: every beat of :data:`LONG_S` counts alike
+(0.98 and 0.995 let a 14 s syncopated passage pull the grid off: mean F 0.933 and 0.962
+on the ten reference pieces, against 0.966)."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
 
@@ -131,7 +170,8 @@ class OnlineBeatTracker:
         self.latency_s = float(latency_s)
         self.bpm_min = float(bpm_min)
         self.bpm_max = float(bpm_max)
-        self._w = round(WINDOW_S * fps)
+        self._w = round(LONG_S * fps)
+        self._short = round(WINDOW_S * fps)
         self._store = np.zeros(2 * self._w, dtype=np.float64)
         self._tempo_every = max(1, round(TEMPO_EVERY_S * fps))
         self._min_tempo = round(MIN_TEMPO_S * fps)
@@ -152,7 +192,12 @@ class OnlineBeatTracker:
         self._active = 0  # frames of sound since the last silence
         self.n_beats = 0
         self.tempo_estimates = 0
-        self._offbeat_run = 0
+        self.phase_switches = 0
+        self._votes = np.zeros(len(JUDGE_OFFSETS), dtype=np.int64)  # beats in a row won
+        self._offsets = np.asarray(JUDGE_OFFSETS, dtype=np.float64)
+        self._anchor_active = 0  # self._active at the last re-anchor
+        self.swing: float | None = None  # the swing fraction, once sustained (SWING_VOTES)
+        self._swing_votes = 0
 
     # -- envelope history -------------------------------------------------------------
     def _history(self, n: int) -> np.ndarray:
@@ -209,21 +254,37 @@ class OnlineBeatTracker:
             return None
         return self._maybe_publish()
 
+    @property
+    def free(self) -> bool:
+        """Whether tempo and phase are still re-decided freely (the first bars of sound)."""
+        return self._active - self._anchor_active < FREE_S * self.fps
+
     def _update_tempo(self) -> None:
-        n = min(self._w, self._active, self.n_frames)
+        n = min(self._short, self._active, self.n_frames)
+        # two periods of the slowest tempo must fit the history: [frames/s] * 60 / [frames]
+        bpm_min = max(self.bpm_min, 2.0 * 60.0 * self.fps / n)
+        if bpm_min >= self.bpm_max:
+            return
         try:
-            est = estimate_tempo(
-                self._history(n), fps=self.fps, bpm_min=self.bpm_min, bpm_max=self.bpm_max
-            ).period_frames
+            estimate = estimate_tempo(
+                self._history(n), fps=self.fps, bpm_min=bpm_min, bpm_max=self.bpm_max
+            )
         except ParameterError:  # no onsets in the window yet
             return
+        est = estimate.period_frames
         self.tempo_estimates += 1
+        step = 1 if estimate.swing is not None else -1
+        self._swing_votes = min(2 * SWING_VOTES, max(0, self._swing_votes + step))
+        if self._swing_votes >= SWING_VOTES:
+            self.swing = estimate.swing if estimate.swing is not None else self.swing
+        elif self._swing_votes == 0:
+            self.swing = None
         if self.period is None:
             if self._cand is not None and abs(np.log(est / self._cand)) < SAME_TEMPO:
                 self._cand_count += 1
             else:
                 self._cand, self._cand_count = est, 1
-            if self._cand_count >= 2:
+            if self._cand_count >= 2:  # the first bars may still re-decide it (:attr:`free`)
                 self.period, self._cand, self._cand_count = est, None, 0
             return
         ratio = est / self.period
@@ -237,9 +298,11 @@ class OnlineBeatTracker:
             self._cand_count -= 1  # a leaky count: one stray estimate does not start over
         else:
             self._cand, self._cand_count = est, 1
-        needed = FLIP_AFTER if _relative(ratio) else CHANGE_AFTER
+        # in the first bars a metrical relative is just another tempo: more music decides
+        needed = FLIP_AFTER if _relative(ratio) and not self.free else CHANGE_AFTER
         if self._cand_count >= needed:
             self.period, self._cand, self._cand_count = est, None, 0
+            self._votes[:] = 0
 
     def _lead_frames(self, period: float) -> float:
         # publish early enough that the whole search window is still ahead by the lead
@@ -257,20 +320,24 @@ class OnlineBeatTracker:
         earliest = now + MIN_LEAD_S * self.fps
         if self.last_beat is not None and self.last_beat + 1.5 * period < earliest:
             self.last_beat = None  # lost (a stall, a tempo change): start a new grid
+        x, first = self._envelope(period)
         if self.last_beat is not None:
             expected = self.last_beat + period
             if now < expected - lead:
                 return None
-            if self._audit_phase(period):
-                # the grid half a beat later has carried the onsets for a while: move there
-                self.last_beat += 0.5 * period
+            shift = self._judge(x, first, expected, period)
+            if shift:
+                # another grid has carried the onsets: move there
+                self.last_beat += shift * period
                 expected = self.last_beat + period
             lo, hi = expected - SEARCH * period, expected + SEARCH * period
         else:
             lo, hi = earliest, earliest + period
+            self._anchor_active = self._active
+            self._votes[:] = 0
         lo = max(lo, earliest)
         hi = max(hi, lo + 1.0)
-        beat = self._predict(lo, hi, period)
+        beat = self._predict(x, first, lo, hi, period)
         reanchored = self.last_beat is None
         self.next_beat = beat
         self.n_beats += 1
@@ -278,56 +345,88 @@ class OnlineBeatTracker:
             beat / self.fps, now / self.fps, period / self.fps, self.n_beats - 1, reanchored
         )
 
-    def _envelope(self) -> tuple[np.ndarray, int]:
-        """The history less its local mean, smoothed, unit deviation; and its first frame."""
-        n = min(self._w, self._active, self.n_frames)
-        return beat_salience(self._history(n), fps=self.fps), self.n_frames - n
+    def _envelope(self, period: float) -> tuple[np.ndarray, int]:
+        """The history as the offline tracker sees it, and its first frame.
 
-    def _audit_phase(self, period: float) -> bool:
-        """Whether the off-beat grid has beaten ours by :data:`PHASE_SWITCH` for long enough.
-
-        Once per beat the mean envelope on the current grid (the last beat and the
-        periods before it, over the whole history) is compared with the grid half a
-        period later. A locked tracker has no reason to leave a grid it chose on little
-        evidence (at the start, where an intro may stress the off-beat), so this is the
-        one way back; the threshold and the run length keep a syncopated passage from
-        pulling a correct grid away.
+        :func:`offline.rhythm.beat_salience` (less its local mean, smoothed, unit
+        deviation) of the last :data:`LONG_S`; in swung time (the tempo estimates'
+        :attr:`swing`, sustained) each beat candidate also collects its swung eighth
+        (:func:`offline.rhythm.swing_support`), which is what keeps the grid off the
+        eighths when they are the louder onsets.
         """
-        assert self.last_beat is not None
-        x, first = self._envelope()
-        grid = np.arange(x.size, dtype=np.float64)
-        pos = self.last_beat - first - period * np.arange(COMB_BEATS * 2)
-        pos = pos[pos >= 0]
-        if pos.size < 4:
-            return False
-        ours = float(np.interp(pos, grid, x).mean())
-        off = float(np.interp(pos + 0.5 * period, grid, x).mean())
-        if off > PHASE_SWITCH * max(ours, 1e-9):
-            self._offbeat_run += 1
-        else:
-            self._offbeat_run = 0
-        if self._offbeat_run >= PHASE_AFTER:
-            self._offbeat_run = 0
-            return True
-        return False
+        n = min(self._w, self._active, self.n_frames)
+        x = beat_salience(self._history(n), fps=self.fps)
+        first = self.n_frames - n
+        return swing_support(x, period, self.swing), first
 
-    def _predict(self, lo: float, hi: float, period: float) -> float:
-        """The best next beat in ``[lo, hi]`` frames from the comb and the continuity penalty."""
-        x, first = self._envelope()
+    def _comb(
+        self,
+        x: np.ndarray,
+        first: int,
+        cands: np.ndarray,
+        period: float,
+        *,
+        beats: int = COMB_BEATS,
+        decay: float = COMB_DECAY,
+    ) -> np.ndarray:
+        """Mean of ``x`` one, two, ... ``beats`` periods before each candidate.
+
+        The pulse-train cross-correlation of §5.3 read backwards from a future beat,
+        weights decaying by ``decay`` per period.
+        """
         n = x.size
+        k = np.arange(1, beats + 1, dtype=np.float64)
+        pos = cands[:, None] - k[None, :] * period - first
+        ok = (pos >= 0) & (pos <= n - 1)
+        w = np.where(ok, decay ** (k - 1)[None, :], 0.0)
+        vals = np.interp(pos, np.arange(n, dtype=np.float64), x)
+        total = w.sum(axis=1)
+        return np.where(total > 0, (w * vals).sum(axis=1) / np.maximum(total, 1e-12), 0.0)
+
+    def _judge(self, x: np.ndarray, first: int, expected: float, period: float) -> float:
+        """Whether to move the grid, and by how much [fraction of a beat, 0 to stay].
+
+        The comb of :meth:`_comb` at the expected beat (best within +-:data:`SEARCH`)
+        against the same at the grids :data:`JUDGE_OFFSETS` later. Each beat also adds
+        to a long, leaking sum (:data:`LONG_DECAY`) the difference of the envelope two
+        beats back on each grid against ours. While :attr:`free` the best grid wins at
+        once; later another grid must win by :data:`JUDGE_RATIO` on :data:`JUDGE_AFTER`
+        beats in a row with its long sum ahead.
+        """
+        offs = np.concatenate([[0.0], self._offsets])
+        width = np.where(offs == 0.0, SEARCH, JUDGE_LOCAL)
+        local = np.linspace(-1.0, 1.0, 9)[None, :] * width[:, None] * period
+        cands = (expected + offs[:, None] * period + local).reshape(-1)
+        comb = self._comb(x, first, cands, period).reshape(offs.size, -1).max(axis=1)
+        # the same comparison over the whole long history, the grids exactly where they are
+        n_long = int(min(x.size / period, LONG_S * self.fps / period))
+        xm = maximum_filter1d(x, size=5, mode="nearest")  # +-2 frames: 130 BPM is 46 frames
+        long = self._comb(
+            xm, first, expected + offs * period, period, beats=max(1, n_long), decay=LONG_DECAY
+        )
+        self.last_judgement = (comb, long)
+        ours = max(float(comb[0]), 1e-9)
+        ratio = comb[1:] / ours
+        if self.swing is None:
+            ratio = np.where(np.isclose(self._offsets, 0.5), ratio, 0.0)
+        best = int(np.argmax(ratio))
+        free = self.free
+        needed_ratio = FREE_RATIO if free else JUDGE_RATIO
+        won = ratio > needed_ratio
+        self._votes = np.where(won, self._votes + 1, 0)
+        if not won[best]:
+            return 0.0
+        if free or (self._votes[best] >= JUDGE_AFTER and long[1 + best] > long[0]):
+            shift = float(self._offsets[best])
+            self._votes[:] = 0
+            self.phase_switches += 1
+            return shift
+        return 0.0
+
+    def _predict(self, x: np.ndarray, first: int, lo: float, hi: float, period: float) -> float:
+        """The best next beat in ``[lo, hi]`` frames from the comb and the continuity penalty."""
         cands = np.arange(lo, hi + 0.25, 0.5)
-        score = np.zeros(cands.size)
-        total = np.zeros(cands.size)
-        grid = np.arange(n, dtype=np.float64)
-        for k in range(1, COMB_BEATS + 1):
-            pos = cands - k * period - first
-            ok = (pos >= 0) & (pos <= n - 1)
-            if not ok.any():
-                break
-            w = COMB_DECAY ** (k - 1)
-            score += np.where(ok, w * np.interp(pos, grid, x), 0.0)
-            total += np.where(ok, w, 0.0)
-        score = np.where(total > 0, score / np.maximum(total, 1e-12), 0.0)
+        score = self._comb(x, first, cands, period)
         if self.last_beat is not None:
             score = score - TIGHTNESS * np.log((cands - self.last_beat) / period) ** 2
         return float(cands[int(np.argmax(score))])
