@@ -11,7 +11,7 @@ import pytest
 from offline import rhythm as R
 from offline.cqt import cqt, hop_length_for
 from offline.errors import ParameterError
-from offline.signals import click_track, drum_pattern
+from offline.signals import click_track, drum_pattern, swung_band
 
 SR = 22050
 HOP = hop_length_for(SR)
@@ -112,6 +112,63 @@ def test_without_the_guard_the_prior_alone_gets_these_wrong() -> None:
     x = R._normalised_envelope(D, FPS)
     alternation, _ = R.pulse_contrast(x, 60 * FPS / 120)
     assert alternation < R.ALTERNATION_SLOWER  # at 120 every other pulse is a hat alone
+
+
+SWUNG = [(90, 0.67), (120, 0.58), (135, 0.64), (160, 0.62), (160, 0.70)]
+
+
+@pytest.mark.parametrize(("bpm", "swing"), SWUNG)
+def test_swung_eighths_are_tracked_on_the_beat_at_the_notated_tempo(
+    bpm: float, swing: float
+) -> None:
+    """Swung eighths louder than the beat: not half or double time, not a third early."""
+    y, beats_s = swung_band(bpm, 30.0, sr=SR, swing=swing, rng=np.random.default_rng(bpm))
+    tempo, est = _track(y)
+    assert tempo == pytest.approx(bpm, rel=0.02)
+    assert _f_measure(beats_s, est) >= 0.9
+
+
+def test_swing_is_found_where_it_is_and_only_there() -> None:
+    """:func:`swing_of` on the beat grid of swung and straight pieces of one tempo."""
+    fps, period = FPS, 60 * FPS / 120
+    y, _ = swung_band(120, 30.0, sr=SR, swing=0.65, rng=np.random.default_rng(2))
+    X = cqt(y, sr=SR, hop_length=HOP)
+    x = R._normalised_envelope(
+        R.onset_envelope(X, R.percussive_flux(y, sr=SR, hop_length=HOP)), fps
+    )
+    est = R.estimate_tempo(
+        R.onset_envelope(X, R.percussive_flux(y, sr=SR, hop_length=HOP)), fps=fps
+    )
+    assert est.swing == pytest.approx(0.65, abs=0.04)
+    _, phase = R._comb_score(x, period)
+    assert R.swing_of(x, period, phase) is not None
+    # its half bar is no swung beat (the next beat sits at 0.5), nor is its eighth grid
+    _, phase2 = R._comb_score(x, 2 * period)
+    assert R.swing_of(x, 2 * period, phase2) is None
+    for style in ("rock", "four", "half"):
+        y, _ = drum_pattern(120, 30.0, sr=SR, style=style, rng=np.random.default_rng(3))
+        X = cqt(y, sr=SR, hop_length=HOP)
+        D = R.onset_envelope(X, R.percussive_flux(y, sr=SR, hop_length=HOP))
+        assert R.estimate_tempo(D, fps=fps).swing is None, style
+
+
+def test_swing_support_moves_the_beat_off_a_louder_eighth() -> None:
+    """An envelope whose swung eighths are the louder onsets: without the eighth's support
+    in the beat's salience the DP follows the eighths, a third of a beat early."""
+    period, swing = 60 * FPS / 120, 0.66
+    n = round(30 * FPS)
+    D = np.zeros(n)
+    beats = np.arange(0.0, n - period, period)
+    D[np.round(beats).astype(int)] = 1.0
+    D[np.round(beats + swing * period).astype(int)] = 1.6
+    est = R.estimate_tempo(D, fps=FPS)
+    assert est.bpm == pytest.approx(120, rel=0.01)
+    assert est.swing == pytest.approx(swing, abs=0.03)
+    with_support = R.track_beats_frames(D, est, fps=FPS) / FPS
+    straight = R.TempoEstimate(est.period_frames, est.phase_frames, est.bpm, None)
+    without = R.track_beats_frames(D, straight, fps=FPS) / FPS
+    assert _f_measure(beats / FPS, with_support) >= 0.95
+    assert _f_measure(beats / FPS, without) < 0.1
 
 
 def test_beats_stop_where_the_music_stops() -> None:

@@ -15,9 +15,9 @@ from offline import cqt as offline_cqt
 from offline import rhythm
 from offline.errors import ParameterError
 from offline.metrics import hit_f_measure
-from offline.signals import click_track, drum_pattern
+from offline.signals import click_track, drum_pattern, offbeat_intro, swung_band
 from realtime_dance.stream.analysis import StreamAnalyzer
-from realtime_dance.stream.beats import MIN_LEAD_S, OnlineBeatTracker
+from realtime_dance.stream.beats import FREE_S, MIN_LEAD_S, OnlineBeatTracker
 from realtime_dance.stream.cqt import SlidingCQT
 from realtime_dance.stream.onset import OnlineOnset
 from realtime_dance.stream.ring import RingBuffer
@@ -296,6 +296,82 @@ def test_tracker_does_not_flip_metrical_level() -> None:
     assert periods.size > 40
     ratio = periods / np.median(periods)
     assert np.all((ratio > 0.9) & (ratio < 1.1))
+
+
+def _first_run_on(t: np.ndarray, truth: np.ndarray, start_s: float) -> int | None:
+    """Beats of ``truth`` from ``start_s`` until the first of 4 estimates in a row on the beat."""
+    ok = np.min(np.abs(t[:, None] - truth[None, :]), axis=1) <= 0.07
+    for i in range(t.size - 3):
+        if t[i] >= start_s - 0.01 and ok[i : i + 4].all():
+            return int(np.sum((truth >= start_s - 0.01) & (truth < t[i] - 0.035)))
+    return None
+
+
+def test_tracker_locks_within_about_two_seconds() -> None:
+    """A first grid on the beat within 2.5 s of the sound starting, and kept."""
+    y, truth = drum_pattern(120, 12.0, sr=SR, phase_s=0.21, rng=np.random.default_rng(11))
+    t = np.array([b.t_s for b in StreamAnalyzer(SR).push(y)])
+    t = t[t < truth[-1] + 0.25]  # the last prediction may fall after the file
+    ok = np.min(np.abs(t[:, None] - truth[None, :]), axis=1) <= 0.07
+    assert t[0] - 0.21 < 2.5
+    assert ok.all()
+
+
+@pytest.mark.parametrize(("bpm", "swing"), [(90, 0.67), (120, 0.58), (135, 0.64), (160, 0.70)])
+def test_tracker_follows_swung_eighths_on_the_beat(bpm: float, swing: float) -> None:
+    """Swung eighths louder than the beat: the notated tempo, not a third of a beat early."""
+    y, truth = swung_band(bpm, 30.0, sr=SR, swing=swing, rng=np.random.default_rng(bpm))
+    an = StreamAnalyzer(SR)
+    t = np.array([b.t_s for b in an.push(y)])
+    assert an.tracker.tempo_bpm == pytest.approx(bpm, rel=0.02)
+    f, _, _ = hit_f_measure(truth[truth > 5.0], t[t > 5.0])
+    assert f >= 0.9
+
+
+def test_tracker_is_not_a_third_early_when_the_swung_eighths_are_louder() -> None:
+    """An envelope of beats (1.0) and louder swung eighths (1.6): the grid is on the beats."""
+    fps, bpm, swing = 100.0, 120.0, 0.66
+    period = 60 * fps / bpm
+    n = round(40 * fps)
+    D = np.zeros(n)
+    beats = np.arange(0.0, n - period, period)
+    D[np.round(beats).astype(int)] = 1.0
+    D[np.round(beats + swing * period).astype(int)] = 1.6
+    tracker = OnlineBeatTracker(fps)
+    t = np.array([b.t_s for d in D if (b := tracker.push(float(d))) is not None])
+    assert tracker.swing == pytest.approx(swing, abs=0.03)
+    f, _, _ = hit_f_measure(beats[beats > 10 * fps] / fps, t[(t > 10.0) & (t < n / fps - 1)])
+    assert f >= 0.95
+
+
+def test_tracker_leaves_an_off_beat_intro_when_the_band_comes_in() -> None:
+    """An intro of off-beat stabs, then the band: on the beat a few beats after it enters."""
+    y, truth, band_s = offbeat_intro(150, sr=SR, rng=np.random.default_rng(2))
+    assert band_s < FREE_S  # the first bars: re-decided freely
+    t = np.array([b.t_s for b in StreamAnalyzer(SR).push(y)])
+    late = _first_run_on(t, truth, band_s)
+    assert late is not None and late <= 6
+    f, _, _ = hit_f_measure(truth[truth > band_s + 4.0], t[t > band_s + 4.0])
+    assert f >= 0.95
+
+
+def test_tracker_holds_the_beat_through_a_syncopated_passage() -> None:
+    """30 s of groove, 8 s of loud off-beat stabs, the groove again: the grid the song has
+    confirmed is not given up for the passage (a short-memory phase audit is)."""
+    bpm = 120
+    groove, _ = drum_pattern(bpm, 30.0, sr=SR, style="rock", rng=np.random.default_rng(4))
+    stabs, _, band_s = offbeat_intro(bpm, intro_beats=16, sr=SR, rng=np.random.default_rng(5))
+    passage = stabs[: round(band_s * SR)]
+    again, _ = drum_pattern(bpm, 20.0, sr=SR, style="rock", rng=np.random.default_rng(6))
+    y = np.concatenate([groove, passage, again])
+    truth = np.arange(0.0, y.size / SR, 60.0 / bpm)
+    an = StreamAnalyzer(SR)
+    t = np.array([b.t_s for b in an.push(y)])
+    start, end = 30.0, 30.0 + passage.size / SR
+    inside = (t > start) & (t < end + 10.0)
+    f, _, _ = hit_f_measure(truth[(truth > start) & (truth < end + 10.0)], t[inside])
+    assert f >= 0.95
+    assert an.tracker.phase_switches == 0
 
 
 def test_tracker_rejects_bad_parameters() -> None:

@@ -61,6 +61,8 @@ LONG_S: float = 60.0
 """Onset history the phase judge's long comb reads [s]."""
 TEMPO_EVERY_S: float = 0.25
 """Interval between tempo estimates [s]."""
+FIRST_TEMPO_EVERY_S: float = 0.1
+"""Interval between tempo estimates while there is no tempo yet [s]: a first grid sooner."""
 MIN_TEMPO_S: float = 1.5
 """Sound needed before the first tempo estimate [s]; until :data:`WINDOW_S` of it has been
 heard the slowest tempo searched is the one of which two periods fit the history."""
@@ -174,6 +176,7 @@ class OnlineBeatTracker:
         self._short = round(WINDOW_S * fps)
         self._store = np.zeros(2 * self._w, dtype=np.float64)
         self._tempo_every = max(1, round(TEMPO_EVERY_S * fps))
+        self._first_every = max(1, round(FIRST_TEMPO_EVERY_S * fps))
         self._min_tempo = round(MIN_TEMPO_S * fps)
         self._silence = round(SILENCE_S * fps)
         self._relock = round(RELOCK_S * fps)
@@ -248,7 +251,8 @@ class OnlineBeatTracker:
         if self._active == 0 and level < SILENCE_LEVEL:
             return None  # nothing heard yet
         self._active += 1  # frames since the sound (re)started, short gaps included
-        if self._active >= self._min_tempo and self._active % self._tempo_every == 0:
+        every = self._tempo_every if self.period is not None else self._first_every
+        if self._active >= self._min_tempo and self._active % every == 0:
             self._update_tempo()
         if self.period is None or self._active < min(self._relock, self._min_tempo):
             return None
