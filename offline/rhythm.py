@@ -277,26 +277,31 @@ def tempo_prior(
     return np.exp(-0.5 * (np.log2(bpm / prior_bpm) / octaves) ** 2)
 
 
-def _comb_scores(x: np.ndarray, periods: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Best mean of ``x`` sampled on a pulse train of each period, over phases.
+def pulse_train_means(x: np.ndarray, periods: np.ndarray, phases: np.ndarray) -> np.ndarray:
+    """Mean of ``x`` sampled on pulse trains: the cross-correlation of §5.3 at given phases.
 
-    The cross-correlation of ``x`` with a pulse train (§5.3): for each period ``P``
-    (frames), every phase ``0 <= phi < P`` in ``ceil(P)`` steps, with linear
-    interpolation between frames. All periods at once (one array operation).
+    For each period ``P_i`` and each phase ``phi_ij`` (frames), the mean of ``x`` at
+    ``phi_ij + k P_i`` for every ``k >= 0`` inside the envelope, linearly interpolated
+    between frames. The offline estimator scans every phase of a period with it; the
+    streaming tracker's phase judge reads it at the grids it weighs.
+
+    Parameters
+    ----------
+    x : np.ndarray [shape=(T,)]
+    periods : np.ndarray [shape=(n,)] [frames], > 0
+    phases : np.ndarray [shape=(n, m)] [frames], in ``[0, T)``; NaN where unused
 
     Returns
     -------
-    (scores, phases) : np.ndarray [shape=(n_periods,)] each; the mean value on the
-        pulses at the best phase, and that phase [frames].
+    np.ndarray [shape=(n, m)], float64; -inf where the phase is NaN
     """
     n = x.shape[0]
     periods = np.asarray(periods, dtype=np.float64)
-    n_phases = np.maximum(1, np.ceil(periods)).astype(int)
-    j = np.arange(int(n_phases.max()))
-    phases = j[None, :] * (periods / n_phases)[:, None]  # (n_periods, n_phase)
-    phase_ok = j[None, :] < n_phases[:, None]
+    phases = np.asarray(phases, dtype=np.float64)
+    used = np.isfinite(phases)
+    ph = np.where(used, phases, 0.0)
     m = int(np.floor((n - 1) / periods.min())) + 1
-    pos = phases[:, :, None] + periods[:, None, None] * np.arange(m)[None, None, :]
+    pos = ph[:, :, None] + periods[:, None, None] * np.arange(m)[None, None, :]
     valid = pos <= n - 1
     pos_c = np.clip(pos, 0, n - 1)
     lo = np.floor(pos_c).astype(int)
@@ -304,7 +309,26 @@ def _comb_scores(x: np.ndarray, periods: np.ndarray) -> tuple[np.ndarray, np.nda
     frac = pos_c - lo
     vals = (1 - frac) * x[lo] + frac * x[hi]
     sums = np.where(valid, vals, 0.0).sum(axis=2) / np.maximum(valid.sum(axis=2), 1)
-    sums = np.where(phase_ok, sums, -np.inf)
+    return np.where(used, sums, -np.inf)
+
+
+def _comb_scores(x: np.ndarray, periods: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Best mean of ``x`` sampled on a pulse train of each period, over phases.
+
+    :func:`pulse_train_means` for each period ``P`` (frames) at every phase
+    ``0 <= phi < P`` in ``ceil(P)`` steps. All periods at once (one array operation).
+
+    Returns
+    -------
+    (scores, phases) : np.ndarray [shape=(n_periods,)] each; the mean value on the
+        pulses at the best phase, and that phase [frames].
+    """
+    periods = np.asarray(periods, dtype=np.float64)
+    n_phases = np.maximum(1, np.ceil(periods)).astype(int)
+    j = np.arange(int(n_phases.max()))
+    phases = j[None, :] * (periods / n_phases)[:, None]  # (n_periods, n_phase)
+    phases = np.where(j[None, :] < n_phases[:, None], phases, np.nan)
+    sums = pulse_train_means(x, periods, phases)
     best = np.argmax(sums, axis=1)
     rows = np.arange(periods.size)
     return sums[rows, best], phases[rows, best]

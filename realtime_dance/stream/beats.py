@@ -26,16 +26,18 @@ current period nudges it (a quarter of the way); a different tempo is taken afte
 after :data:`RELOCK_S` of sound.
 
 The phase has a judge (:meth:`OnlineBeatTracker._judge`): once per beat the grid is
-compared with the grids a half and a third of a beat away, on the same pulse-train
-cross-correlation of the recent envelope that the offline estimator uses (swung beats
-scored with :func:`offline.rhythm.swing_support`), and with a slowly leaking sum of
-the same comparison over the whole song. During the first :data:`FREE_S` of sound the
-best grid is taken at once (a first grid is published within about two seconds and
-re-decided freely through the first bars); after that a grid that has held for a
-while is left only on :data:`JUDGE_AFTER` beats in a row of clear evidence
-(:data:`JUDGE_RATIO`) that the long sum agrees with, so an off-beat intro is left as
-soon as the band comes in, and a syncopated passage mid-song does not pull a grid that
-the whole song has confirmed.
+compared with the grids a half (and, in swung time, a third) of a beat away, on the
+pulse-train cross-correlation of the last bars (swung beats scored with
+:func:`offline.rhythm.swing_support`) and on the same over the last minute
+(:func:`offline.rhythm.pulse_train_means`, the offline estimator's cross-correlation).
+During the first :data:`FREE_S` of sound the grid follows the recent bars (a first grid
+is published about two seconds after the sound starts and re-decided through the first
+bars); after that another grid is taken only on :data:`JUDGE_AFTER` beats in a row of
+clear evidence (:data:`JUDGE_RATIO`) that the minute agrees with. So an off-beat intro
+within the first bars is left a few beats after the band comes in, and a syncopated
+passage mid-song does not pull a grid that the song has confirmed; the price is that an
+off-beat intro longer than :data:`FREE_S` is held until the band has outweighed it in
+the minute's comparison.
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ from offline.rhythm import (
     TIGHTNESS,
     beat_salience,
     estimate_tempo,
+    pulse_train_means,
     swing_support,
 )
 
@@ -101,11 +104,7 @@ FREE_RATIO: float = 1.2
 JUDGE_RATIO: float = 1.15
 """After :data:`FREE_S`, another grid's comb must beat the current one's by this ratio..."""
 JUDGE_AFTER: int = 2
-"""...on this many beats in a row, and its long sum must be ahead."""
-LONG_DECAY: float = 1.0
-"""Per-beat weight ratio of the judge's long comb: every beat of :data:`LONG_S` counts alike
-(0.98 and 0.995 let a 14 s syncopated passage pull the grid off: mean F 0.933 and 0.962
-on the ten reference pieces, against 0.966)."""
+"""...on this many beats in a row, and lead the comb over :data:`LONG_S` too."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
 
@@ -363,26 +362,17 @@ class OnlineBeatTracker:
         first = self.n_frames - n
         return swing_support(x, period, self.swing), first
 
-    def _comb(
-        self,
-        x: np.ndarray,
-        first: int,
-        cands: np.ndarray,
-        period: float,
-        *,
-        beats: int = COMB_BEATS,
-        decay: float = COMB_DECAY,
-    ) -> np.ndarray:
-        """Mean of ``x`` one, two, ... ``beats`` periods before each candidate.
+    def _comb(self, x: np.ndarray, first: int, cands: np.ndarray, period: float) -> np.ndarray:
+        """Mean of ``x`` one, two, ... :data:`COMB_BEATS` periods before each candidate.
 
         The pulse-train cross-correlation of §5.3 read backwards from a future beat,
-        weights decaying by ``decay`` per period.
+        weights decaying by :data:`COMB_DECAY` per period: the recent bars decide.
         """
         n = x.size
-        k = np.arange(1, beats + 1, dtype=np.float64)
+        k = np.arange(1, COMB_BEATS + 1, dtype=np.float64)
         pos = cands[:, None] - k[None, :] * period - first
         ok = (pos >= 0) & (pos <= n - 1)
-        w = np.where(ok, decay ** (k - 1)[None, :], 0.0)
+        w = np.where(ok, COMB_DECAY ** (k - 1)[None, :], 0.0)
         vals = np.interp(pos, np.arange(n, dtype=np.float64), x)
         total = w.sum(axis=1)
         return np.where(total > 0, (w * vals).sum(axis=1) / np.maximum(total, 1e-12), 0.0)
@@ -390,24 +380,30 @@ class OnlineBeatTracker:
     def _judge(self, x: np.ndarray, first: int, expected: float, period: float) -> float:
         """Whether to move the grid, and by how much [fraction of a beat, 0 to stay].
 
-        The comb of :meth:`_comb` at the expected beat (best within +-:data:`SEARCH`)
-        against the same at the grids :data:`JUDGE_OFFSETS` later. Each beat also adds
-        to a long, leaking sum (:data:`LONG_DECAY`) the difference of the envelope two
-        beats back on each grid against ours. While :attr:`free` the best grid wins at
-        once; later another grid must win by :data:`JUDGE_RATIO` on :data:`JUDGE_AFTER`
-        beats in a row with its long sum ahead.
+        The short comb of :meth:`_comb` (the last bars) at the expected beat (best within
+        +-:data:`SEARCH`) against the same at the grids :data:`JUDGE_OFFSETS` later (best
+        within +-:data:`JUDGE_LOCAL`; the thirds only in swung time), and the long comb:
+        :func:`offline.rhythm.pulse_train_means` over all of :data:`LONG_S` at each
+        grid, every beat alike. While :attr:`free` the best grid wins the short comb by
+        :data:`FREE_RATIO` and is taken at once; later another grid must win it by
+        :data:`JUDGE_RATIO` on :data:`JUDGE_AFTER` beats in a row *and* lead the long
+        comb. The long comb is what tells an off-beat intro (little history, soon
+        outweighed by the band) from a syncopated passage mid-song (a minute of
+        history that the grid has collected). Measured on the ten reference pieces
+        (replaying their envelopes): weighting the long comb's beats by 0.98 or 0.995
+        per beat instead of alike let a 14 s off-beat passage of ``ultimate_run`` pull
+        the grid off (mean F 0.933, 0.962 against 0.966); 30 s instead of 60 s, 0.947.
         """
         offs = np.concatenate([[0.0], self._offsets])
         width = np.where(offs == 0.0, SEARCH, JUDGE_LOCAL)
         local = np.linspace(-1.0, 1.0, 9)[None, :] * width[:, None] * period
         cands = (expected + offs[:, None] * period + local).reshape(-1)
         comb = self._comb(x, first, cands, period).reshape(offs.size, -1).max(axis=1)
-        # the same comparison over the whole long history, the grids exactly where they are
-        n_long = int(min(x.size / period, LONG_S * self.fps / period))
+        # the same comparison over the whole long history, the grids exactly where they are:
+        # the offline estimator's pulse-train cross-correlation at these phases
         xm = maximum_filter1d(x, size=5, mode="nearest")  # +-2 frames: 130 BPM is 46 frames
-        long = self._comb(
-            xm, first, expected + offs * period, period, beats=max(1, n_long), decay=LONG_DECAY
-        )
+        phases = ((expected + offs * period - first) % period)[None, :]
+        long = pulse_train_means(xm, np.array([period]), phases)[0]
         self.last_judgement = (comb, long)
         ours = max(float(comb[0]), 1e-9)
         ratio = comb[1:] / ours
