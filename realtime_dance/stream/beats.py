@@ -323,11 +323,11 @@ class OnlineBeatTracker:
         earliest = now + MIN_LEAD_S * self.fps
         if self.last_beat is not None and self.last_beat + 1.5 * period < earliest:
             self.last_beat = None  # lost (a stall, a tempo change): start a new grid
+        if self.last_beat is not None and now < self.last_beat + period - lead:
+            return None  # not yet time to plan the next beat
         x, first = self._envelope(period)
         if self.last_beat is not None:
             expected = self.last_beat + period
-            if now < expected - lead:
-                return None
             shift = self._judge(x, first, expected, period)
             if shift:
                 # another grid has carried the onsets: move there
