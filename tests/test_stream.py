@@ -350,7 +350,7 @@ def test_tracker_leaves_an_off_beat_intro_when_the_band_comes_in() -> None:
     assert band_s < FREE_S  # the first bars: re-decided freely
     t = np.array([b.t_s for b in StreamAnalyzer(SR).push(y)])
     late = _first_run_on(t, truth, band_s)
-    assert late is not None and late <= 6
+    assert late is not None and late <= 4
     f, _, _ = hit_f_measure(truth[truth > band_s + 4.0], t[t > band_s + 4.0])
     assert f >= 0.95
 

@@ -99,6 +99,10 @@ JUDGE_LOCAL: float = 0.06
 SWING_VOTES: int = 8
 """Net tempo estimates that must find swung time (2 s of them) before the judge takes the
 swing into account, and as many straight ones before it stops."""
+FREE_DECAY: float = 0.55
+"""Per-period weight ratio of the judge's comb during :data:`FREE_S`: the newest bars decide
+(with 0.85, as after them, an off-beat intro was left 5 beats after the band came in; with
+0.55, 3, and the mean F of the ten reference pieces went from 0.969 to 0.971)."""
 FREE_RATIO: float = 1.2
 """During :data:`FREE_S`, another grid's comb must beat the current one's by this ratio."""
 JUDGE_RATIO: float = 1.15
@@ -362,17 +366,25 @@ class OnlineBeatTracker:
         first = self.n_frames - n
         return swing_support(x, period, self.swing), first
 
-    def _comb(self, x: np.ndarray, first: int, cands: np.ndarray, period: float) -> np.ndarray:
+    def _comb(
+        self,
+        x: np.ndarray,
+        first: int,
+        cands: np.ndarray,
+        period: float,
+        *,
+        decay: float = COMB_DECAY,
+    ) -> np.ndarray:
         """Mean of ``x`` one, two, ... :data:`COMB_BEATS` periods before each candidate.
 
         The pulse-train cross-correlation of §5.3 read backwards from a future beat,
-        weights decaying by :data:`COMB_DECAY` per period: the recent bars decide.
+        weights decaying by ``decay`` per period: the recent bars decide.
         """
         n = x.size
         k = np.arange(1, COMB_BEATS + 1, dtype=np.float64)
         pos = cands[:, None] - k[None, :] * period - first
         ok = (pos >= 0) & (pos <= n - 1)
-        w = np.where(ok, COMB_DECAY ** (k - 1)[None, :], 0.0)
+        w = np.where(ok, decay ** (k - 1)[None, :], 0.0)
         vals = np.interp(pos, np.arange(n, dtype=np.float64), x)
         total = w.sum(axis=1)
         return np.where(total > 0, (w * vals).sum(axis=1) / np.maximum(total, 1e-12), 0.0)
@@ -384,8 +396,9 @@ class OnlineBeatTracker:
         +-:data:`SEARCH`) against the same at the grids :data:`JUDGE_OFFSETS` later (best
         within +-:data:`JUDGE_LOCAL`; the thirds only in swung time), and the long comb:
         :func:`offline.rhythm.pulse_train_means` over all of :data:`LONG_S` at each
-        grid, every beat alike. While :attr:`free` the best grid wins the short comb by
-        :data:`FREE_RATIO` and is taken at once; later another grid must win it by
+        grid, every beat alike. While :attr:`free` the best grid wins the short comb
+        (its newest beats weighted more, :data:`FREE_DECAY`) by :data:`FREE_RATIO` and is
+        taken at once; later another grid must win it by
         :data:`JUDGE_RATIO` on :data:`JUDGE_AFTER` beats in a row *and* lead the long
         comb. The long comb is what tells an off-beat intro (little history, soon
         outweighed by the band) from a syncopated passage mid-song (a minute of
@@ -398,7 +411,9 @@ class OnlineBeatTracker:
         width = np.where(offs == 0.0, SEARCH, JUDGE_LOCAL)
         local = np.linspace(-1.0, 1.0, 9)[None, :] * width[:, None] * period
         cands = (expected + offs[:, None] * period + local).reshape(-1)
-        comb = self._comb(x, first, cands, period).reshape(offs.size, -1).max(axis=1)
+        decay = FREE_DECAY if self.free else COMB_DECAY
+        comb = self._comb(x, first, cands, period, decay=decay)
+        comb = comb.reshape(offs.size, -1).max(axis=1)
         # the same comparison over the whole long history, the grids exactly where they are:
         # the offline estimator's pulse-train cross-correlation at these phases
         xm = maximum_filter1d(x, size=5, mode="nearest")  # +-2 frames: 130 BPM is 46 frames
