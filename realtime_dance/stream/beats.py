@@ -402,10 +402,11 @@ class OnlineBeatTracker:
         :data:`JUDGE_RATIO` on :data:`JUDGE_AFTER` beats in a row *and* lead the long
         comb. The long comb is what tells an off-beat intro (little history, soon
         outweighed by the band) from a syncopated passage mid-song (a minute of
-        history that the grid has collected). Measured on the ten reference pieces
-        (replaying their envelopes): weighting the long comb's beats by 0.98 or 0.995
-        per beat instead of alike let a 14 s off-beat passage of ``ultimate_run`` pull
-        the grid off (mean F 0.933, 0.962 against 0.966); 30 s instead of 60 s, 0.947.
+        history that the grid has collected). Measured while building it on the ten
+        reference pieces (replaying their envelopes, before the free bars' decay):
+        weighting the long comb's beats by 0.98 or 0.995 per beat instead of alike let
+        a 14 s off-beat passage of ``ultimate_run`` pull the grid off (mean F 0.933,
+        0.962 against 0.966); 30 s instead of 60 s, 0.947.
         """
         offs = np.concatenate([[0.0], self._offsets])
         width = np.where(offs == 0.0, SEARCH, JUDGE_LOCAL)
@@ -419,7 +420,6 @@ class OnlineBeatTracker:
         xm = maximum_filter1d(x, size=5, mode="nearest")  # +-2 frames: 130 BPM is 46 frames
         phases = ((expected + offs * period - first) % period)[None, :]
         long = pulse_train_means(xm, np.array([period]), phases)[0]
-        self.last_judgement = (comb, long)
         ours = max(float(comb[0]), 1e-9)
         ratio = comb[1:] / ours
         if self.swing is None:
