@@ -590,8 +590,9 @@ def _settle_swing(x: np.ndarray, period: float, *, lag_min: int, lag_max: int) -
         if not lag_min <= other <= lag_max:
             continue
         if level != 1.0:  # the profile smears over a long piece unless the period is exact
-            other = _refine_period(x, other, span=0.01, steps=41)
-        _, phase = _comb_score(x, other)
+            other, phase = _refine(x, other, span=0.01, steps=41)
+        else:
+            _, phase = _comb_score(x, other)
         if swing_of(x, other, phase) is not None:
             return other
     return period
@@ -618,9 +619,15 @@ def _settle_level(x: np.ndarray, period: float, *, lag_min: int, lag_max: int) -
 
 def _refine_period(x: np.ndarray, lag: float, *, span: float = 0.04, steps: int = 41) -> float:
     """Period within ``lag * (1 +- span)`` whose best-phased pulse train collects most of ``x``."""
+    return _refine(x, lag, span=span, steps=steps)[0]
+
+
+def _refine(x: np.ndarray, lag: float, *, span: float, steps: int) -> tuple[float, float]:
+    """:func:`_refine_period` with the best phase of that period [frames]: (period, phase)."""
     cands = lag * (1.0 + np.linspace(-span, span, steps))
-    scores, _ = _comb_scores(x, cands)
-    return float(cands[int(np.argmax(scores))])
+    scores, phases = _comb_scores(x, cands)
+    best = int(np.argmax(scores))
+    return float(cands[best]), float(phases[best])
 
 
 def _trim_to_active(beats: np.ndarray, x: np.ndarray, *, floor: float, margin: float) -> np.ndarray:
