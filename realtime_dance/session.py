@@ -269,6 +269,10 @@ def run_session(
             if stop is not None and stop.is_set():
                 break
             if source.finished.is_set() and ring.available == 0:
+                if check is not None:
+                    # a capture stream never finishes by itself: one that did has lost its
+                    # device since the check above, and this says so instead of ending quietly
+                    check()
                 break
             if not fast:
                 time.sleep(POLL_S)
