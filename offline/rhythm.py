@@ -301,14 +301,19 @@ def pulse_train_means(x: np.ndarray, periods: np.ndarray, phases: np.ndarray) ->
     used = np.isfinite(phases)
     ph = np.where(used, phases, 0.0)
     m = int(np.floor((n - 1) / periods.min())) + 1
-    pos = ph[:, :, None] + periods[:, None, None] * np.arange(m)[None, None, :]
-    valid = pos <= n - 1
-    pos_c = np.clip(pos, 0, n - 1)
-    lo = np.floor(pos_c).astype(int)
-    hi = np.minimum(lo + 1, n - 1)
-    frac = pos_c - lo
-    vals = (1 - frac) * x[lo] + frac * x[hi]
-    sums = np.where(valid, vals, 0.0).sum(axis=2) / np.maximum(valid.sum(axis=2), 1)
+    pos = ph[:, :, None] + periods[:, None, None] * np.arange(m, dtype=np.float64)
+    valid = (pos >= 0.0) & (pos <= n - 1)
+    lo = pos.astype(np.intp)  # floor, pos >= 0 where valid
+    frac = pos - lo
+    # pulses past the end read frame n: value 0, slope 0 (one gather each, no masks)
+    lo[~valid] = n
+    x0 = np.zeros(n + 1, dtype=np.float64)
+    x0[:n] = x
+    slope = np.zeros(n + 1, dtype=np.float64)
+    slope[: n - 1] = np.diff(x0[:n])
+    vals = x0.take(lo)
+    vals += frac * slope.take(lo)
+    sums = vals.sum(axis=2) / np.maximum(np.count_nonzero(valid, axis=2), 1)
     return np.where(used, sums, -np.inf)
 
 
