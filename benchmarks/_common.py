@@ -178,6 +178,31 @@ def lock_in_s(est: Any, ref: Any, window_s: float = BEAT_WINDOW_S) -> float:
     return float("nan")
 
 
+SOUND_DB = -60.0
+"""Level [dBFS] of the first 10 ms block that counts as sound (:func:`sound_start_s`)."""
+
+
+def sound_start_s(y: Any, sr: int, *, threshold_db: float = SOUND_DB) -> float:
+    """When the audio first makes a sound [s]: the start of the first 10 ms block whose RMS
+    reaches ``threshold_db`` dBFS (0 if none does).
+
+    Lock-in counted from here is what a listener waits for; counted from the file start it
+    also holds the silence some files open with (two of the ten reference pieces: 0.5 s
+    and 2.25 s), which no tracker can lock onto.
+    """
+    import numpy as np
+
+    x = np.asarray(y, dtype=np.float64)
+    x = x.mean(axis=1) if x.ndim > 1 else x
+    block = max(1, round(0.01 * sr))
+    n = x.size // block
+    if n == 0:
+        return 0.0
+    rms = np.sqrt(np.mean(x[: n * block].reshape(n, block) ** 2, axis=1))
+    loud = np.flatnonzero(rms >= 10.0 ** (threshold_db / 20.0))
+    return float(loud[0] * block / sr) if loud.size else 0.0
+
+
 def beats_to_lock(est: Any, ref: Any, start: int, window_s: float = BEAT_WINDOW_S) -> float:
     """True beats from ``ref[start]`` to being on the beat again [beats].
 

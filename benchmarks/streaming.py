@@ -151,6 +151,7 @@ def quality(
             mean("CMLt"),
             mean("AMLt"),
             mean("lock", ".2f"),
+            mean("lock_snd", ".2f"),
             "",
             mean("err", ".0f"),
             mean("cpu", ".4f"),
@@ -158,6 +159,7 @@ def quality(
             mean("mCMLt"),
             mean("mAMLt"),
             mean("mlock", ".2f"),
+            mean("mlock_snd", ".2f"),
             mean("merr", ".0f"),
             mean("mcpu", ".4f"),
             fmt(float(np.sum(side["cpu_s"]) / np.sum(side["mcpu_s"])), ".3f")
@@ -174,6 +176,7 @@ def quality(
                 "CMLt",
                 "AMLt",
                 "lock-in s",
+                "from sound s",
                 "lead med s",
                 "err ms",
                 "CPU/s",
@@ -181,6 +184,7 @@ def quality(
                 "mm CMLt",
                 "mm AMLt",
                 "mm lock-in s",
+                "mm from sound s",
                 "mm err ms",
                 "mm CPU/s",
                 "CPU ours/mm",
@@ -202,8 +206,17 @@ def quality(
         "  lead is 0 by construction and, against the music, negative: 'mm err ms' (median of"
         " its beat - nearest true beat\n"
         "  after 5 s, > 0 late) is how late it reports. err ms: the same for our beats.\n"
+        "from sound: lock-in counted from the audio's first 10 ms at -60 dBFS or more instead"
+        " of from the file start.\n"
         "mean row: lock-in over the pieces that lock; CPU ours/mm = total CPU ours / total"
         " CPU madmom.\n"
+    )
+    med = {k: float(np.nanmedian(side[k])) if side.get(k) else float("nan") for k in side}
+    print(
+        f"median lock-in: ours {fmt(med.get('lock', float('nan')), '.2f')} s from the file"
+        f" start, {fmt(med.get('lock_snd', float('nan')), '.2f')} s from the first sound;"
+        f" madmom online {fmt(med.get('mlock', float('nan')), '.2f')} s,"
+        f" {fmt(med.get('mlock_snd', float('nan')), '.2f')} s\n"
     )
 
 
@@ -218,6 +231,7 @@ def side_by_side(
     """One row of the online side-by-side table (and its values appended to ``side``)."""
     y, sr = load_audio(path, sr=None)
     audio_s = len(y) / sr
+    start_s = _common.sound_start_s(y, sr)
     _beats_in, cpu_s = our_online(y, sr)
     s = _common.beat_scores(ref, beats)
     values = {
@@ -225,6 +239,7 @@ def side_by_side(
         "CMLt": s["CMLt"],
         "AMLt": s["AMLt"],
         "lock": lock_in_s(beats, ref),
+        "lock_snd": lock_in_s(beats, ref) - start_s,
         "err": _common.signed_error_ms(beats, ref),
         "cpu": cpu_s / audio_s,
         "cpu_s": cpu_s,
@@ -235,6 +250,7 @@ def side_by_side(
         fmt(s["CMLt"]),
         fmt(s["AMLt"]),
         fmt(values["lock"], ".2f"),
+        fmt(values["lock_snd"], ".2f"),
         fmt(float(np.median(lead)), ".3f"),
         fmt(values["err"], ".0f"),
         fmt(values["cpu"], ".4f"),
@@ -247,6 +263,7 @@ def side_by_side(
             "mCMLt": m["CMLt"],
             "mAMLt": m["AMLt"],
             "mlock": lock_in_s(m_beats, ref),
+            "mlock_snd": lock_in_s(m_beats, ref) - start_s,
             "merr": _common.signed_error_ms(m_beats, ref),
             "mcpu": m_cpu_s / audio_s,
             "mcpu_s": m_cpu_s,
@@ -256,12 +273,13 @@ def side_by_side(
             fmt(m["CMLt"]),
             fmt(m["AMLt"]),
             fmt(values["mlock"], ".2f"),
+            fmt(values["mlock_snd"], ".2f"),
             fmt(values["merr"], ".0f"),
             fmt(values["mcpu"], ".4f"),
             fmt(cpu_s / m_cpu_s, ".3f"),
         ]
     else:
-        row += ["-"] * 7
+        row += ["-"] * 8
     for key, value in values.items():
         side.setdefault(key, []).append(value)
     return row
