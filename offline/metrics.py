@@ -291,17 +291,8 @@ class FootSkating:
 
 def _foot_points(motion: Motion) -> np.ndarray:
     """World positions of the ankle and toe of each foot: (2 feet, 2 points, T, 3) [m]."""
-    bm = map_skeleton(motion.skeleton, name=motion.name)
-    transforms = motion.global_transforms()
-    p_world = transforms[1]
-    sites = motion.end_site_positions(transforms) if bm.end_sites else {}
-
-    def point(role: str) -> np.ndarray:
-        if role in bm.joints:
-            return p_world[:, bm.joints[role]]
-        return sites[bm.end_sites[role]]
-
-    return np.stack([np.stack([point(f"{s}_ankle"), point(f"{s}_toe")]) for s in FEET])
+    pts = map_skeleton(motion.skeleton, name=motion.name).points(motion)
+    return np.stack([np.stack([pts[f"{s}_ankle"], pts[f"{s}_toe"]]) for s in FEET])
 
 
 def foot_skating(
