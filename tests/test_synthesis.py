@@ -279,3 +279,63 @@ def test_blender_imports_the_dance_on_the_floor(tmp_path: Path, song: np.ndarray
     first = got["per_frame"]["1"]
     assert abs(first["min_z_m"]) < 0.05  # on the floor
     assert 1.2 <= first["max_z_m"] - first["min_z_m"] <= 2.0  # a person's height, in metres
+
+
+# ---------------------------------------------------------------- variety
+
+
+def _runs_and_windows(dance, library) -> tuple[float, int]:  # type: ignore[no-untyped-def]
+    """(longest run of one clip [s], fewest distinct clips in a minute) of a dance."""
+    names = [library.clips[c.clip].name for c in dance.chosen]
+    spans = [(s.start_s, s.end_s) for s in dance.slots]
+    longest, start = 0.0, 0
+    for k in range(1, len(names) + 1):
+        if k == len(names) or names[k] != names[start]:
+            longest = max(longest, spans[k - 1][1] - spans[start][0])
+            start = k
+    fewest = min(
+        len({n for n, (a, b) in zip(names, spans, strict=True) if b > t0 and a < t0 + 60.0})
+        for t0 in np.arange(0.0, spans[-1][1] - 60.0 + 1e-9, 1.0)
+    )
+    return longest, fewest
+
+
+@pytest.fixture(scope="module")
+def long_music():  # type: ignore[no-untyped-def]
+    """100 s of one steady groove: Eq. 25 alone would dance it with a clip or two."""
+    rng = np.random.default_rng(11)
+    chords, _, _, _ = phrase_piece("ABABAB", bpm=112.0, sr=SR, rng=rng, drums=False)
+    drums, _ = drum_pattern(112.0, chords.size / SR, sr=SR, style="rock", rng=rng)
+    y = (0.5 * chords + 0.5 * drums[: chords.size]).astype(np.float32)
+    return analyze_signal(np.tile(y, 2), sr=SR, source="long")
+
+
+def test_no_clip_plays_more_than_16_s_and_every_minute_has_6_moves(  # type: ignore[no-untyped-def]
+    long_music, library, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import offline.synthesis.synthesize as S
+
+    assert long_music.duration_s > 90
+    dance = synthesize(long_music, library)
+    longest, fewest = _runs_and_windows(dance, library)
+    assert longest <= 16.0 + 1e-6 and fewest >= 6, (longest, fewest)
+    assert dance.variety_bans > 0
+    # the same music without the variety rules breaks them: the test can tell
+    monkeypatch.setattr(S, "MAX_RUN_S", 1e9)
+    monkeypatch.setattr(S, "DISTINCT_PER_MIN", 0)
+    plain = synthesize(long_music, library)
+    longest0, fewest0 = _runs_and_windows(plain, library)
+    assert longest0 > 16.0 or fewest0 < 6, (longest0, fewest0)
+    assert plain.coefficient >= dance.coefficient - 1e-9  # variety costs Eq. 25, never gains
+
+
+def test_violation_finds_the_slot_where_a_run_crosses_the_limit() -> None:
+    from offline.synthesis.candidates import Slot
+    from offline.synthesis.synthesize import _violation
+
+    slots = [Slot(k, 0, 4.0 * k, 4.0 * (k + 1), np.array([4.0 * k])) for k in range(6)]
+    names = ["a", "a", "a", "a", "a", "b"]  # a plays 0-20 s: crosses 16 s in slot 4
+    assert _violation(names, slots, 24.0, set()) == (4, "a")
+    assert _violation(names, slots, 24.0, {(4, "a")}) is not None  # the window rule next
+    varied = ["a", "b", "c", "d", "e", "a"]
+    assert _violation(varied, slots, 24.0, set()) is None

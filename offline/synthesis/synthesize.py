@@ -40,7 +40,7 @@ from offline.synthesis.candidates import (
     make_slots,
     pinned_candidates,
 )
-from offline.synthesis.intensity_match import best_sequence
+from offline.synthesis.intensity_match import MatchResult, best_sequence
 from offline.synthesis.transitions import join_pieces
 
 MIN_BEATS: int = 4
@@ -63,6 +63,12 @@ else as now) 0 -> 0.5 raised the key-pose hit F from 0.60-0.87 to 0.62-0.97 (pie
 REST_SETTLE_S: float = 0.5
 """After the music's last beat the dance slows to a stop over this long [s] (see
 :func:`come_to_rest`)."""
+MAX_RUN_S: float = 16.0
+"""Longest one clip may play in a row [s] (slots of the same clip back to back)."""
+DISTINCT_PER_MIN: int = 6
+"""Fewest distinct clips in any minute of the dance (pro rata for shorter music)."""
+MAX_VARY_ROUNDS: int = 200
+"""Most bans :func:`_vary` adds before it settles for what it has."""
 RELAX_STEPS: tuple[tuple[float, float], ...] = (
     (graph_mod.POSE_MIN, graph_mod.MOVE_MIN),
     (0.75, 0.2),
@@ -122,6 +128,7 @@ class Dance:
     coefficient: float
     relaxed: tuple[float, float]
     timings_s: dict[str, float] = field(default_factory=dict)
+    variety_bans: int = 0
 
 
 def music_histogram(values: np.ndarray) -> np.ndarray:
@@ -182,6 +189,131 @@ def _edges(
                     ok[ia, ib] = True
         edges.append(ok)
     return edges
+
+
+def _pinned_candidates(
+    cands: list[list[Candidate]], pinned: dict[int, tuple[int, float | None]], slots: list[Slot]
+) -> list[Candidate]:
+    """The candidates of slots that a pin filled (the animator's choice is not varied)."""
+    segs = set(pinned)
+    return [cl[0] for cl, s in zip(cands, slots, strict=True) if s.segment in segs and len(cl) == 1]
+
+
+def _violation(
+    names: list[str], slots: list[Slot], duration_s: float, skip: set[tuple[int, str]]
+) -> tuple[int, str] | None:
+    """A (slot, clip) whose ban would mend the first break of the variety rules, or None.
+
+    Rule 1: no clip plays more than :data:`MAX_RUN_S` in a row -- ban it on the slot where
+    its run crosses that length. Rule 2: every window of a minute (the whole dance if it
+    is shorter) holds :data:`DISTINCT_PER_MIN` distinct clips, pro rata -- ban the
+    window's most used clip on its middle slot there. ``skip`` holds bans that were tried
+    and left no connectable sequence.
+    """
+    n = len(slots)
+    start = 0
+    for k in range(1, n + 1):
+        if k == n or names[k] != names[start]:
+            if slots[k - 1].end_s - slots[start].start_s > MAX_RUN_S:
+                for j in range(start, k):
+                    if slots[j].end_s - slots[start].start_s > MAX_RUN_S and (
+                        (j, names[j]) not in skip
+                    ):
+                        return j, names[j]
+            start = k
+    window = min(60.0, duration_s)
+    need = int(np.ceil(DISTINCT_PER_MIN * window / 60.0 - 1e-9))
+    end = slots[0].start_s + duration_s
+    # the fewest clips a window overlaps changes only where it starts at a slot's start
+    # (or ends at the dance's end): those windows are enough
+    starts = sorted({s.start_s for s in slots if s.start_s + window <= end + 1e-6} | {end - window})
+    for t0 in starts:
+        inside = [
+            j
+            for j in range(n)
+            if slots[j].start_s < t0 + window - 1e-9 and slots[j].end_s > t0 + 1e-9
+        ]
+        used = Counter(names[j] for j in inside)
+        if len(used) >= need:
+            continue
+        for clip, _count in used.most_common():
+            at = [j for j in inside if names[j] == clip and (j, clip) not in skip]
+            if at:
+                return at[len(at) // 2], clip
+    return None
+
+
+def _vary(
+    result: MatchResult,
+    cands: list[list[Candidate]],
+    slots: list[Slot],
+    db: MotionDatabase,
+    edges: list[np.ndarray],
+    slot_music: np.ndarray,
+    motion_int: list[np.ndarray],
+    fixed: set[int],
+    looser: list[list[np.ndarray]],
+) -> tuple[MatchResult, int]:
+    """Variety by constraint generation: ban a clip on a slot where the sequence breaks a
+    variety rule (:func:`_violation`), solve Eq. 25 again exactly under the bans, repeat.
+
+    Not in the paper, whose Eq. 25 is indifferent to repetition: with a library of short
+    clips its optimum plays the one clip whose intensity fits best again and again (one
+    song was 7 pieces of one clip; 54 s of one move). Each round keeps the exact optimum
+    of Eq. 25 among the sequences that respect every ban so far. A ban that leaves no
+    connectable sequence is tried again with the looser connectivity thresholds of
+    :data:`RELAX_STEPS` (``looser``, one edge list per step) on the two boundaries of the
+    banned slot only; if none connects, it is lifted and not tried again.
+
+    Returns
+    -------
+    (result, bans) : the final sequence and how many bans it respects.
+    """
+    if len(slots) < 2:
+        return result, 0
+    names = [db.clips[c.clip].name for c in _choice(cands, result)]
+    duration_s = slots[-1].end_s - slots[0].start_s
+    skip: set[tuple[int, str]] = set()
+    levels = [edges, *looser]  # the edge lists, strictest first
+    level = [0] * len(edges)  # per boundary: which of them it uses
+    banned = [np.zeros(len(c), dtype=bool) for c in cands]
+
+    def allowed(lv: list[int], ban: list[np.ndarray]) -> list[np.ndarray]:
+        return [levels[lv[j]][j] & ~ban[j][:, None] & ~ban[j + 1][None, :] for j in range(len(lv))]
+
+    bans = 0
+    for _ in range(MAX_VARY_ROUNDS):
+        v = _violation(names, slots, duration_s, skip)
+        if v is None:
+            break
+        k, clip = v
+        skip.add(v)
+        if k in fixed:
+            continue
+        out = np.array([db.clips[c.clip].name == clip for c in cands[k]])
+        if (out | banned[k]).all():
+            continue  # the slot has nothing else
+        ban = [x.copy() for x in banned]
+        ban[k] |= out
+        again = None
+        for step in range(len(levels)):
+            lv = list(level)
+            for j in (k - 1, k):  # loosen the banned slot's two boundaries only
+                if 0 <= j < len(lv):
+                    lv[j] = max(lv[j], step)
+            again = best_sequence(slot_music, motion_int, allowed(lv, ban))
+            if again is not None:
+                break
+        if again is None:
+            continue
+        banned, level, result, bans = ban, lv, again, bans + 1
+        names = [db.clips[c.clip].name for c in _choice(cands, result)]
+    return result, bans
+
+
+def _choice(cands: list[list[Candidate]], result: MatchResult) -> list[Candidate]:
+    """The candidate chosen for each slot."""
+    return [cands[j][k] for j, k in enumerate(result.choice)]
 
 
 def time_map(
@@ -340,6 +472,10 @@ def synthesize(
         if result is not None:
             break
     assert result is not None  # the last step allows every edge
+    fixed = {c.slot for c in _pinned_candidates(cands, pinned, slots)}
+    steps = RELAX_STEPS[RELAX_STEPS.index(used) + 1 :]
+    looser = [_edges(cands, slots, graph, pose, move) for pose, move in steps]
+    result, bans = _vary(result, cands, slots, db, edges, slot_music, motion_int, fixed, looser)
     chosen = [cands[j][k] for j, k in enumerate(result.choice)]
     timings["intensity"] = time.perf_counter() - t
 
@@ -355,7 +491,7 @@ def synthesize(
     )
     timings["transitions"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
-    return Dance(motion, slots, chosen, seams, result.coefficient, used, timings)
+    return Dance(motion, slots, chosen, seams, result.coefficient, used, timings, bans)
 
 
 def render(
