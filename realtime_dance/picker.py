@@ -20,8 +20,11 @@ picker
    away at a stretch within [0.9, 1.1] (or two beats: half-time), whose motion intensity
    (Eq. 6) is nearest to the running music intensity (Eq. 21; both mapped to quantiles,
    since they live on different scales, as the histograms of Eq. 25 do), and that was
-   not played in the last :data:`REPEAT_S`. Its end is provisional (one period later)
-   until the next beat is published.
+   not played in the last :data:`REPEAT_S`; a clip costs more the longer it has played in
+   the last minute (:data:`USAGE_WEIGHT`), and much more once it has played
+   :data:`MAX_RUN_S` in a row -- without these a steady song was danced with one clip for
+   three minutes. Its end is provisional (one period later) until the next beat is
+   published.
 
 Fallbacks, so that it never stalls: no candidate within the stretch range: the nearest
 stretch among all edges (``fallback="stretch"``); a node with no edge at all (a clip's
@@ -65,6 +68,26 @@ CONTINUE_BONUS: float = 0.05
 """Preference for playing on in the same clip (no blend needed)."""
 HISTORY_S: float = 12.0
 """Moves ended longer ago than this are forgotten."""
+WIDE_MIN: float = 0.8
+"""Slowest stretch a move may take when every move within Eq. 22's range is a repeat."""
+WIDE_MAX: float = 1.25
+OUTSIDE_WEIGHT: float = 10.0
+"""Cost per unit of log stretch outside [:data:`STRETCH_MIN`, :data:`STRETCH_MAX`]: a move
+at 0.8 or 1.25 costs about one extra repeat (:data:`REPEAT_S`), so it is taken only to
+leave a loop (one song was danced with the same two key-poses for three minutes)."""
+MAX_SPAN: int = 3
+"""Most key-pose intervals one move may play (see :meth:`Picker._choose`)."""
+SPAN_COST: float = 0.15
+"""Cost per key-pose a move passes between beats (an accent off the beat)."""
+MAX_RUN_S: float = 16.0
+"""Longest one clip should play in a row [s]: past it, staying in the clip costs
+:data:`RUN_PENALTY` (as the offline synthesis's variety rule)."""
+RUN_PENALTY: float = 2.0
+USAGE_S: float = 60.0
+"""Window over which the picker counts how long each clip has played [s]."""
+USAGE_WEIGHT: float = 1.0
+"""Cost of a clip per share of the last :data:`USAGE_S` it has played: a clip that filled
+the last minute costs as much as the worst intensity match, so other moves get a turn."""
 _UP = 1  # y is up in the file axes
 
 
@@ -179,6 +202,15 @@ class Picker:
         self._next = np.where(same_next, np.arange(n) + 1, -1)
         t = graph.node_time_s
         self._gap = np.where(same_next, np.roll(t, -1) - t, np.inf)  # to the next key-pose [s]
+        # to the key-pose `span` ahead in the same clip [s], per span 1..MAX_SPAN
+        spans = [self._gap]
+        for k in range(2, MAX_SPAN + 1):
+            ahead = np.minimum(np.arange(n) + k, n - 1)
+            same = same_next.copy()
+            for m in range(1, k):
+                same &= np.roll(same_next, -m) & (np.arange(n) + m < n)
+            spans.append(np.where(same, t[ahead] - t, np.inf))
+        self._span_gap = np.stack(spans)  # (MAX_SPAN, n)
         # Eq. 6 per node: the intensity of the interval it opens
         inten = np.zeros(n)
         pos = 0
@@ -210,6 +242,8 @@ class Picker:
         """The plan as last published: what :meth:`sample` reads (safe from another thread)."""
         self._count = 0
         self._played: deque[tuple[float, int]] = deque()
+        self._clip_log: deque[tuple[float, float, int]] = deque()  # (start, end, clip) [s]
+        self._run: tuple[int, float] | None = None  # (clip, start [s]) of the current run
         self._music_history: list[float] = []
         self.fallbacks: dict[str, int] = {}
 
@@ -239,11 +273,39 @@ class Picker:
             self.moves.popleft()
 
     # ------------------------------------------------------------------ planning
+    def _clip_costs(self, start_s: float, period_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per clip: the usage cost, and the run cost of a move of 1 and 2 beats [cost]."""
+        while self._clip_log and self._clip_log[0][1] < start_s - USAGE_S:
+            self._clip_log.popleft()
+        n = len(self.db.clips)
+        used = np.zeros(n)
+        for a, b, c in self._clip_log:
+            used[c] += max(0.0, min(b, start_s) - max(a, start_s - USAGE_S))
+        usage = USAGE_WEIGHT * used / USAGE_S
+        run = np.zeros((2, n))
+        if self._run is not None:
+            clip, since = self._run
+            for k, beats in enumerate((1, 2)):
+                if start_s + beats * period_s - since > MAX_RUN_S:
+                    run[k, clip] = RUN_PENALTY
+        return usage, run
+
     def _choose(
-        self, node: int | None, period_s: float, quantile: float, now_s: float
-    ) -> tuple[int, int, float, str]:
-        """(start node, beats, stretch, kind) of the next move from closing node ``node``."""
+        self,
+        node: int | None,
+        period_s: float,
+        quantile: float,
+        now_s: float,
+        start_s: float | None = None,
+    ) -> tuple[int, int, float, str, int]:
+        """(start node, beats, stretch, kind, span) of the next move from closing node ``node``.
+
+        ``span`` is how many key-pose intervals the move plays (the key-poses inside it fall
+        between the beats; dense clips, such as motion capture with 2-3 key-poses a
+        second, fit slow beats this way).
+        """
         recent = self._recent(now_s)
+        usage, run = self._clip_costs(now_s if start_s is None else start_s, period_s)
         if node is None:
             cands = np.flatnonzero(self._usable)
             kinds = np.full(cands.size, 1)  # jump-like start
@@ -260,26 +322,34 @@ class Picker:
             # a dead end with no edge: the most similar posture anywhere
             sim = np.where(self._usable, self.graph.pose[node], -np.inf)
             nearest = int(np.argmax(sim))
-            return nearest, 1, float(self._gap[nearest] / period_s), "nearest"
+            return nearest, 1, float(self._gap[nearest] / period_s), "nearest", 1
         gap = self._gap[cands]
+        clip_of = self.graph.node_clip[cands]
         best_cost = np.inf
-        best: tuple[int, int, float, str] = (int(cands[0]), 1, 1.0, "jump")
-        for beats in (1, 2):
-            s = gap / (beats * period_s)
-            ok = (s >= STRETCH_MIN) & (s <= STRETCH_MAX)
+        best: tuple[int, int, float, str, int] = (int(cands[0]), 1, 1.0, "jump", 1)
+        is_recent = np.isin(cands, list(recent))
+        for span, beats in ((k, b) for k in range(1, MAX_SPAN + 1) for b in (1, 2)):
+            s = self._span_gap[span - 1, cands] / (beats * period_s)
+            ok = (s >= WIDE_MIN) & (s <= WIDE_MAX)
+            with np.errstate(divide="ignore", invalid="ignore"):  # inf gaps: no next key-pose
+                outside = np.maximum(np.log(s / STRETCH_MAX), np.log(STRETCH_MIN / s)).clip(0.0)
             cost = (
                 np.abs(self._quantile[cands] - quantile)
                 + STRETCH_WEIGHT * np.abs(np.log(s))
+                + OUTSIDE_WEIGHT * outside
                 + np.where(kinds == 0, -CONTINUE_BONUS, 0.0)
-                + np.where(np.isin(cands, list(recent)), 1.0, 0.0)
+                + np.where(is_recent, 1.0, 0.0)
                 + (0.1 if beats == 2 else 0.0)
+                + SPAN_COST * (span - 1)
+                + usage[clip_of]
+                + run[beats - 1, clip_of]
             )
             cost = np.where(ok, cost, np.inf)
             i = int(np.argmin(cost))
             if cost[i] < best_cost:
                 best_cost = float(cost[i])
                 kind = "continue" if kinds[i] == 0 else "jump"
-                best = (int(cands[i]), beats, float(s[i]), kind)
+                best = (int(cands[i]), beats, float(s[i]), kind, span)
         if np.isfinite(best_cost):
             return best
         # nothing within [0.9, 1.1]: the nearest stretch (a tempo far from the library's)
@@ -288,8 +358,8 @@ class Picker:
         d1, d2 = np.abs(np.log(s1)), np.abs(np.log(s2))
         i1, i2 = int(np.argmin(d1)), int(np.argmin(d2))
         if d1[i1] <= d2[i2]:
-            return int(cands[i1]), 1, float(s1[i1]), "stretch"
-        return int(cands[i2]), 2, float(s2[i2]), "stretch"
+            return int(cands[i1]), 1, float(s1[i1]), "stretch", 1
+        return int(cands[i2]), 2, float(s2[i2]), "stretch", 1
 
     def _placement(
         self, prev: Move | None, clip: int, c0_s: float, at_s: float
@@ -325,13 +395,13 @@ class Picker:
         node = prev.node if prev is not None else None
         if idle:
             if node is not None and self._usable[node]:
-                start, beats, s, kind = node, 1, 1.0, "idle"
+                start, beats, s, kind, span = node, 1, 1.0, "idle", 1
             else:
-                start, beats, s, kind = self._choose(node, period_s, 0.0, now_s)
+                start, beats, s, kind, span = self._choose(node, period_s, 0.0, now_s, start_s)
                 s, kind = 1.0, "idle"
         else:
-            start, beats, s, kind = self._choose(node, period_s, quantile, now_s)
-        end_node = int(self._next[start])
+            start, beats, s, kind, span = self._choose(node, period_s, quantile, now_s, start_s)
+        end_node = int(start + span)
         clip = int(self.graph.node_clip[start])
         c0 = float(self.graph.node_time_s[start])
         c1 = float(self.graph.node_time_s[end_node])
@@ -360,6 +430,9 @@ class Picker:
         self._count += 1
         self.moves.append(move)
         self._played.append((start_s, start))
+        self._clip_log.append((start_s, start_s + duration, clip))
+        if self._run is None or self._run[0] != clip:
+            self._run = (clip, start_s)
         self.fallbacks[kind] = self.fallbacks.get(kind, 0) + 1
         self._forget(now_s)
         return move

@@ -124,3 +124,36 @@ def test_planned_motion_is_continuous(library: tuple) -> None:
     per_frame = ang.max(axis=1)
     # measured: max 9.4 deg, median 1.6 deg; without the blend a jump pops by 65 deg
     assert per_frame.max() < 4 * np.median(per_frame) + 5.0
+
+
+def _clip_runs(moves: list) -> tuple[float, int]:
+    """(longest one clip plays in a row [s], fewest clips in any minute) of a plan."""
+    longest, start = 0.0, 0
+    for k in range(1, len(moves) + 1):
+        if k == len(moves) or moves[k].clip != moves[start].clip:
+            longest = max(longest, moves[k - 1].end_s - moves[start].start_s)
+            start = k
+    end = moves[-1].end_s
+    fewest = min(
+        len({m.clip for m in moves if m.end_s > t0 and m.start_s < t0 + 60.0})
+        for t0 in np.arange(moves[0].start_s, end - 60.0, 1.0)
+    )
+    return longest, fewest
+
+
+def test_a_steady_song_gets_variety(library: tuple, monkeypatch: pytest.MonkeyPatch) -> None:
+    import realtime_dance.picker as P
+
+    # 104 BPM for three minutes, the music slowly getting more intense: a pair of salsa
+    # key-poses 0.57 s apart fits the beat, and the picker once looped the song on them
+    beats = 1.0 + (60.0 / 104.0) * np.arange(300)
+    ramp = np.linspace(0.0, 1.0, beats.size)
+    longest, fewest = _clip_runs(_run(_picker(library), beats, ramp))
+    assert longest <= 16.0 and fewest >= 6, (longest, fewest)
+    for name, value in (("MAX_SPAN", 1), ("RUN_PENALTY", 0.0), ("USAGE_WEIGHT", 0.0)):
+        monkeypatch.setattr(P, name, value)
+    monkeypatch.setattr(P, "WIDE_MIN", P.STRETCH_MIN)
+    monkeypatch.setattr(P, "WIDE_MAX", P.STRETCH_MAX)
+    old = _picker(library)
+    longest0, fewest0 = _clip_runs(_run(old, beats, ramp))
+    assert longest0 > 16.0 or fewest0 < 6, (longest0, fewest0)
