@@ -14,6 +14,8 @@ metres in the file's axes (y up), speeds in m/s.
 - :func:`foot_skating_ratio` (and :func:`foot_skating` for per-foot details).
 - :func:`jerk` and :func:`seam_jerk_ratio`: how rough the joins between clips are.
 - :func:`intensity_correlation`: music intensity against motion intensity.
+- :func:`naturalness`: how alive a clip looks: joint speed at its accents against its
+  peak, torso bend range, knee bend while standing, the lowest foot point.
 - :func:`summarize`: all of the above in one dict.
 
 Example: music beats every 0.5 s and motion beats 50 ms late each give
@@ -518,6 +520,82 @@ def _is_constant(spread: float, x: np.ndarray) -> bool:
     """Whether ``x`` is constant up to rounding: its spread ``|x - mean|`` is below what
     float64 resolves at the size of its values."""
     return spread <= 1e-12 * np.sqrt(x.size) * max(1.0, float(np.max(np.abs(x))))
+
+
+# ---------------------------------------------------------------- naturalness
+
+STANCE_SPEED_M_PER_S: float = 0.15
+"""A foot whose toe moves slower than this (and is in contact) is standing [m/s]."""
+
+
+def _angle_deg(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    cos = np.sum(u * v, -1) / np.maximum(
+        np.linalg.norm(u, axis=-1) * np.linalg.norm(v, axis=-1), 1e-12
+    )
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def naturalness(motion: Motion, accents_s: np.ndarray | Sequence[float]) -> dict[str, float]:
+    """How alive a clip looks, in four numbers that motion capture of dancing sets the
+    scale for (``benchmarks/library.py`` prints them beside the CMU salsa's).
+
+    Parameters
+    ----------
+    motion : Motion
+        y up, metres; a skeleton :func:`~offline.motion.body.map_skeleton` can map.
+    accents_s : array of float [s]
+        The clip's accents: its key-poses (minima of weight effort, Eq. 3-4).
+
+    Returns
+    -------
+    dict of str -> float
+        ``accent_speed``: median :func:`joint_speed` at the accents over its 95th
+        percentile (0 is a dead stop on every accent; the salsa is about 0.5);
+        ``torso_range_deg``: the larger range (2nd to 98th percentile) of the trunk's
+        (pelvis to neck) forward and sideways lean in the body's frame [degrees];
+        ``stance_knee_deg``: median knee bend (0 = straight) over the frames a foot
+        stands [degrees]; ``lowest_foot_m``: the lowest foot point over the clip [m]
+        (below 0 is through the floor).
+    """
+    accents = _times(accents_s, "accents_s")
+    bm = map_skeleton(motion.skeleton, name=motion.name)
+    pts = bm.points(motion)
+    speed = joint_speed(motion)
+    peak = float(np.percentile(speed, 95)) if speed.size else 0.0
+    frames = np.clip(np.round(accents * motion.fps).astype(int), 0, max(0, speed.size - 1))
+    accent = float(np.median(speed[frames]) / peak) if frames.size and peak > 0 else float("nan")
+    # the trunk (pelvis -> neck) in the body's own frame: across = left to right hip,
+    # level; forward = up x across (the body model's axes of §4.1, here y up)
+    trunk = pts["neck"] - pts["pelvis"]
+    across = pts["r_hip"] - pts["l_hip"]
+    across[:, 1] = 0.0
+    across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-12)
+    forward = np.cross(across, np.array([0.0, 1.0, 0.0]))
+    flex = np.degrees(np.arctan2(np.sum(trunk * forward, 1), trunk[:, 1]))
+    side = np.degrees(np.arctan2(np.sum(trunk * across, 1), trunk[:, 1]))
+
+    def spread(a: np.ndarray) -> float:
+        return float(np.percentile(a, 98) - np.percentile(a, 2))
+
+    torso = max(spread(flex), spread(side))
+    feet = _foot_points(motion)  # (2 feet, 2 points, T, 3)
+    low = feet[..., 1].min(axis=1)  # (2, T)
+    toe_speed = np.linalg.norm(np.gradient(feet[:, 1], 1.0 / motion.fps, axis=1), axis=-1)
+    floor = float(np.percentile(low, FLOOR_PERCENTILE))
+    standing = (toe_speed < STANCE_SPEED_M_PER_S) & (low - floor < FOOT_HEIGHT_M)
+    bends = []
+    for k, side in enumerate(FEET):
+        knee = _angle_deg(
+            pts[f"{side}_knee"] - pts[f"{side}_hip"], pts[f"{side}_ankle"] - pts[f"{side}_knee"]
+        )
+        bends.append(knee[standing[k]])
+    stance = np.concatenate(bends)
+    return {
+        "accent_speed": accent,
+        "torso_range_deg": torso,
+        "stance_knee_deg": float(np.median(stance)) if stance.size else float("nan"),
+        "lowest_foot_m": float(low.min()),
+    }
 
 
 # ---------------------------------------------------------------- all together

@@ -384,6 +384,45 @@ def plateau(s: np.ndarray, edge: float) -> np.ndarray:
     return ease(s / edge) * ease((1.0 - s) / edge)
 
 
+FLOWING = tuple(p for p in PARAMS if not p.endswith(("_tx", "_ty", "_tz", "_fyaw", "_fpitch")))
+"""Parameters that flow through their keys instead of stopping on them: the root and the
+upper body. The feet keep their stops (a planted foot may not drift)."""
+FLOW = 0.7
+"""Share of the flowing parameters' path that passes through the keys (a Catmull-Rom
+spline, :func:`_through`) rather than easing into them: the body slows into each accent
+and carries on, the accent staying the minimum of joint speed (an accent is a local
+minimum of weight effort, Eq. 3-4, not zero speed)."""
+FLOW_KEY_S = 0.7
+"""Keys further apart than this [s] flow less (in proportion): a slow move's accent would
+otherwise melt into the flow."""
+GROOVE_FWD = 6.0
+"""The groove: the trunk rocks forward on one key and back on the next, by this much [deg]
+either way (60 % in the abdomen, 40 % in the chest); before it the trunk bent less than 4
+degrees in 10 of the 18 moves."""
+GROOVE_SIDE = 3.0
+"""... and bends to the right and to the left with it, by this much [deg]."""
+
+
+def _through(v: np.ndarray, tk: np.ndarray, i: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Cubic Hermite through the key values ``v`` with Catmull-Rom tangents (0 on the
+    first two and last two keys): C1, and moving through a key unless the values turn
+    there."""
+    n = v.size
+    prev = np.clip(np.arange(n) - 1, 0, n - 1)
+    nxt = np.clip(np.arange(n) + 1, 0, n - 1)
+    dt = np.maximum(tk[nxt] - tk[prev], 1e-9)
+    # the first and last two keys stop (a clip starts from and settles into its pose)
+    m = np.where((np.arange(n) > 1) & (np.arange(n) < n - 2), (v[nxt] - v[prev]) / dt, 0.0)
+    h = tk[i + 1] - tk[i]
+    s2, s3 = s * s, s * s * s
+    return (
+        (2 * s3 - 3 * s2 + 1) * v[i]
+        + (s3 - 2 * s2 + s) * h * m[i]
+        + (-2 * s3 + 3 * s2) * v[i + 1]
+        + (s3 - s2) * h * m[i + 1]
+    )
+
+
 def evaluate(ch: Choreo, times_s: np.ndarray) -> dict[str, np.ndarray]:
     """Every parameter of ``ch`` at ``times_s``: quintic easing plus bumps between keys.
 
@@ -406,6 +445,9 @@ def evaluate(ch: Choreo, times_s: np.ndarray) -> dict[str, np.ndarray]:
         lo_i, hi_i = lo[i + 1], hi[i + 1]
         u = np.clip((s - lo_i) / (hi_i - lo_i), 0.0, 1.0)
         val = v[i] + (v[i + 1] - v[i]) * ease(u)
+        if name in FLOWING:
+            flow = FLOW * min(1.0, FLOW_KEY_S / float(np.median(np.diff(tk))))
+            val = (1.0 - flow) * val + flow * _through(v, tk, i, s)
         if np.any(amp):
             shape = wide_bump if name == "y" else bump
             val = val + amp[i + 1] * np.where(amp[i + 1] > 0, shape(u), bump(u))
@@ -605,6 +647,15 @@ def build(ch: Choreo, fps: float, rng: np.random.Generator) -> Built:
     for k in PARAMS:
         if k.startswith(SPINE_JOINTS):
             p[k] = p[k] * (1.0 + 0.05 * rng.uniform(-1.0, 1.0))
+    # the groove: the trunk rides each accent, faded in and out over the first and last key
+    key_s = tk[1] - tk[0]
+    fade = ease(times / key_s) * ease((tk[-1] - times) / key_s)
+    # over two keys, so that it turns (stops) on the keys only: a wave of period one key
+    # would also stop between them, and the analysis would find accents off the beat
+    rock = fade * np.cos(np.pi * times / key_s)
+    p["abd_fwd"] = p["abd_fwd"] + 0.6 * GROOVE_FWD * rock
+    p["chest_fwd"] = p["chest_fwd"] + 0.4 * GROOVE_FWD * rock
+    p["abd_side"] = p["abd_side"] + GROOVE_SIDE * rock
     sk = SKELETON
     rot = np.zeros((n, sk.n_joints, 4))
     rot[..., 3] = 1.0

@@ -46,8 +46,10 @@ ACCEL_MAX = 5.77 * (np.pi / 2) / 0.15**2
 
 KEYPOSE_TOLERANCE_S = 0.05
 """A key-pose (a local minimum of the joint speed) must lie this close to its beat."""
-KEYPOSE_DEPTH = 0.25
-"""... and be a real stop: at most this fraction of the fastest speed half a key away."""
+KEYPOSE_DEPTH = 0.6
+"""... and a clear slowing: at most this fraction of the fastest speed half a key away (an
+accent is a local minimum of weight effort, Eq. 3-4, not a dead stop: the upper body and
+the root flow through their keys, ``FLOW`` in ``scripts/make_motions.py``)."""
 
 
 @dataclass
@@ -246,7 +248,7 @@ def test_joints_move_smoothly(library: list[Clip]) -> None:
 # ---------------------------------------------------------------- rhythm
 
 
-def test_the_body_stops_on_every_key_pose(library: list[Clip]) -> None:
+def test_the_body_slows_into_every_key_pose(library: list[Clip]) -> None:
     for c in library:
         m = c.motion
         w = joint_speed(m)
@@ -262,7 +264,7 @@ def test_the_body_stops_on_every_key_pose(library: list[Clip]) -> None:
             around = w[np.abs(t_w - b) <= half]
             best = min(w[i] for i in minima)
             assert best <= KEYPOSE_DEPTH * around.max(), (
-                f"{c.name}: at {b:.3f} s the body does not stop "
+                f"{c.name}: at {b:.3f} s the body does not slow down "
                 f"({best * m.fps:.2f} vs {around.max() * m.fps:.2f} rad/s)"
             )
 

@@ -389,3 +389,38 @@ def test_summarize_a_dance_on_its_stops() -> None:
     assert got["intensity_correlation"] == pytest.approx(1.0)
     assert np.isnan(got["seam_jerk_ratio"])
     assert 0.0 <= got["foot_skating"] <= 1.0
+
+
+# ---------------------------------------------------------------- naturalness
+
+
+def test_naturalness_reads_a_lean_a_knee_bend_and_a_dead_stop() -> None:
+    from tests.motion_helpers import cmu_like_skeleton, still_motion, with_joint_rotation
+
+    n = 241
+    still = still_motion(cmu_like_skeleton(), n, fps=120.0)
+    base = M.naturalness(still, [0.5, 1.0])
+    # the whole body pitching forward 0 -> 20 degrees: the trunk leans 20 degrees
+    lean = with_joint_rotation(
+        still, "hip", Rotation.from_euler("x", np.linspace(0, 20, n)[:, None], degrees=True)
+    )
+    got = M.naturalness(lean, [0.5, 1.0])
+    assert got["torso_range_deg"] == pytest.approx(0.96 * 20.0, abs=0.3)
+    assert base["torso_range_deg"] == pytest.approx(0.0, abs=1e-6)
+    # both knees bent by 30 degrees while standing still
+    bent = still
+    for knee in ("lShin", "rShin"):
+        bent = with_joint_rotation(
+            bent, knee, Rotation.from_euler("x", np.full((n, 1), 30.0), degrees=True)
+        )
+    assert M.naturalness(bent, [0.5])["stance_knee_deg"] == pytest.approx(
+        base["stance_knee_deg"] + 30.0, abs=3.0
+    )
+    # an arm swinging on a sine, its accents at the stops (speed 0) or mid-swing (the peak)
+    swing = Rotation.from_euler(
+        "z", 40 * np.sin(2 * np.pi * np.arange(n) / 120.0)[:, None], degrees=True
+    )
+    arm = with_joint_rotation(still, "lShldr", swing)
+    stops = M.naturalness(arm, [0.25, 0.75, 1.25])["accent_speed"]
+    middles = M.naturalness(arm, [0.5, 1.0, 1.5])["accent_speed"]
+    assert stops < 0.05 and middles > 0.9
