@@ -10,10 +10,12 @@ degrees), the lowest foot point (never below 0) -- and foot skating
 (b) ``dance synth`` (offline.synthesis in-process) with the default library on the 10
 annotated pieces, the 4 recordings and two pieces time-stretched to about 60 and 190 BPM
 (librosa's phase vocoder, the ``bench`` extra; left out without it): refused or not,
-clips used, fewest distinct clips in any minute (check >= 6), longest run of one clip
-(check <= 16 s), and sync -- the hit F of the motion beats found by the joint-speed
-detector (:func:`offline.metrics.motion_beats`, independent of the planner) against the
-exact beats (check >= 0.8 on 9 of the 10), beside our own key-poses' hit F.
+moves used, fewest distinct moves in any minute (check >= 6), longest run of one move
+(check <= 16 s; the tempo variants of a procedural move are one move,
+:func:`offline.motion.database.move_name`; each salsa take is one), and sync -- the
+hit F of the motion beats found by the joint-speed detector
+(:func:`offline.metrics.motion_beats`, independent of the planner) against the exact beats
+(check >= 0.8 on 9 of the 10), beside our own key-poses' hit F.
 (c) The same variety numbers for ``dance play --fast`` (the streaming picker, through
 the CLI), from its ``segment`` events.
 """
@@ -35,7 +37,7 @@ from _common import PROJECT_ROOT, fmt, make_parser, print_header, require_dir, t
 from offline import metrics
 from offline.errors import DanceError
 from offline.motion.body import body_frames
-from offline.motion.database import MotionDatabase
+from offline.motion.database import MotionDatabase, move_name
 from offline.motion.features import motion_features
 from offline.music import MusicAnalysis, analyze_music, analyze_signal
 from offline.synthesis.synthesize import synthesize
@@ -47,9 +49,9 @@ STRETCHED = (("keep_on_rolling", 104.0, 60.0), ("ultimate_run", 150.0, 190.0))
 
 
 def variety(spans: list[tuple[float, float, Any]]) -> tuple[int, float, float]:
-    """(distinct clips, fewest distinct clips in a minute (pro rata), longest run [s]).
+    """(distinct moves, fewest distinct moves in a minute (pro rata), longest run [s]).
 
-    ``spans``: (start, end, clip) of consecutive pieces, in time order.
+    ``spans``: (start, end, move) of consecutive pieces, in time order.
     """
     longest, start = 0.0, 0
     for k in range(1, len(spans) + 1):
@@ -169,7 +171,7 @@ def synth_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> N
             rows.append([name, fmt(music.tempo_bpm, ".0f"), f"refused: {err}"] + [""] * 6)
             continue
         spans = [
-            (s.start_s, s.end_s, db.clips[c.clip].name)
+            (s.start_s, s.end_s, move_name(db.clips[c.clip].name))
             for s, c in zip(dance.slots, dance.chosen, strict=True)
         ]
         n, fewest, longest = variety(spans)
@@ -204,7 +206,7 @@ def synth_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> N
                 "music",
                 "BPM read",
                 "refused",
-                "clips",
+                "moves",
                 "fewest/min",
                 "longest run s",
                 "salsa pieces",
@@ -223,7 +225,7 @@ def synth_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> N
     )
 
 
-def play_table(data: Path, n_pieces: int, cache: Path) -> None:
+def play_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> None:
     paths = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     paths += sorted((data / "music" / "recordings").glob("*.ogg"))
     rows = []
@@ -239,7 +241,10 @@ def play_table(data: Path, n_pieces: int, cache: Path) -> None:
                 continue
             events = [json.loads(line) for line in ev.read_text().splitlines()]
         segs = [e for e in events if e["type"] == "segment"]
-        spans = [(float(e["t_s"]), float(e["end_s"]), int(e["clip"])) for e in segs]
+        spans = [
+            (float(e["t_s"]), float(e["end_s"]), move_name(db.clips[int(e["clip"])].name))
+            for e in segs
+        ]
         n, fewest, longest = variety(spans)
         met += fewest >= 6 and longest <= 16.0
         jumps = sum(e["kind"] == "jump" for e in segs) / max(1, len(segs))
@@ -247,7 +252,7 @@ def play_table(data: Path, n_pieces: int, cache: Path) -> None:
             [path.stem[:28], str(n), fmt(fewest, ".1f"), fmt(longest, ".1f"), fmt(jumps, ".2f")]
         )
     print("(c) dance play --fast with the default library (the streaming picker)")
-    print(table(["music", "clips", "fewest/min", "longest run s", "share of jumps"], rows))
+    print(table(["music", "moves", "fewest/min", "longest run s", "share of jumps"], rows))
     print(
         f"variety met on {met}/{len(rows)}. share of jumps: moves that change clip or place"
         " in it (issue 13 asks for phrases).\n"
@@ -268,7 +273,7 @@ def main() -> int:
             return 0
         synth_table(args.data, args.pieces, db, cache)
         if not args.no_play:
-            play_table(args.data, args.pieces, cache)
+            play_table(args.data, args.pieces, db, cache)
     return 0
 
 

@@ -47,7 +47,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from offline.errors import DanceError
-from offline.motion.database import MotionDatabase
+from offline.motion.database import MotionDatabase, move_name
 from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul, quat_slerp
 from offline.synthesis.candidates import STRETCHES
 from offline.synthesis.graph import MOVE_MIN, POSE_MIN, MotionGraph
@@ -192,6 +192,10 @@ class Picker:
             raise DanceError(f"the motion library {str(db.folder)!r} has no usable clip")
         self.db = db
         self.graph = graph
+        # the move of each clip (tempo variants of one move share it): variety counts moves
+        moves = sorted({move_name(c.name) for c in db.clips})
+        self._move_of = np.array([moves.index(move_name(c.name)) for c in db.clips])
+        self._n_moves = len(moves)
         first = db.clips[0].motion.skeleton
         self.skeleton: Skeleton = first
         usable = np.array([c.motion.skeleton.names == first.names for c in db.clips])
@@ -243,7 +247,7 @@ class Picker:
         self._count = 0
         self._played: deque[tuple[float, int]] = deque()
         self._clip_log: deque[tuple[float, float, int]] = deque()  # (start, end, clip) [s]
-        self._run: tuple[int, float] | None = None  # (clip, start [s]) of the current run
+        self._run: tuple[int, float] | None = None  # (move, start [s]) of the current run
         self._music_history: list[float] = []
         self.fallbacks: dict[str, int] = {}
 
@@ -274,21 +278,21 @@ class Picker:
 
     # ------------------------------------------------------------------ planning
     def _clip_costs(self, start_s: float, period_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Per clip: the usage cost, and the run cost of a move of 1 and 2 beats [cost]."""
+        """Per clip: the usage cost of its move, and the run cost of 1 and 2 beats [cost]."""
         while self._clip_log and self._clip_log[0][1] < start_s - USAGE_S:
             self._clip_log.popleft()
-        n = len(self.db.clips)
-        used = np.zeros(n)
+        used = np.zeros(self._n_moves)
         for a, b, c in self._clip_log:
-            used[c] += max(0.0, min(b, start_s) - max(a, start_s - USAGE_S))
+            used[self._move_of[c]] += max(0.0, min(b, start_s) - max(a, start_s - USAGE_S))
         usage = USAGE_WEIGHT * used / USAGE_S
-        run = np.zeros((2, n))
+        run = np.zeros((2, self._n_moves))
         if self._run is not None:
-            clip, since = self._run
+            move, since = self._run
             for k, beats in enumerate((1, 2)):
                 if start_s + beats * period_s - since > MAX_RUN_S:
-                    run[k, clip] = RUN_PENALTY
-        return usage, run
+                    run[k, move] = RUN_PENALTY
+        # per clip: the cost of its move
+        return usage[self._move_of], run[:, self._move_of]
 
     def _choose(
         self,
@@ -431,8 +435,9 @@ class Picker:
         self.moves.append(move)
         self._played.append((start_s, start))
         self._clip_log.append((start_s, start_s + duration, clip))
-        if self._run is None or self._run[0] != clip:
-            self._run = (clip, start_s)
+        move_id = int(self._move_of[clip])
+        if self._run is None or self._run[0] != move_id:
+            self._run = (move_id, start_s)
         self.fallbacks[kind] = self.fallbacks.get(kind, 0) + 1
         self._forget(now_s)
         return move

@@ -15,10 +15,12 @@ Per clip, in this order:
    0.1 mm, with their hand and head End Sites), so every default clip has one skeleton.
 2. **The first-frame glitch cut.** Every take opens with 3-4 frames in which joints move at
    20-30 m/s (the capture settling); the clip starts at the first frame after which no
-   joint moves faster than :data:`START_SPEED_MS` for :data:`START_CALM_S`.
+   joint moves faster than :data:`START_SPEED_MS` or turns faster than
+   :data:`GLITCH_TURN_DEG` for :data:`START_CALM_S`.
 3. **Marker glitches mended.** A few takes have single-frame jumps mid-clip (a hand at
-   20 m/s, a foot at 39 m/s): frames where a joint moves faster than
-   :data:`GLITCH_SPEED_MS` (salsa feet peak at about 7.5 m/s), widened by
+   20 m/s, a foot at 39 m/s, a neck turning 50 degrees in a frame): frames where a joint
+   moves faster than :data:`GLITCH_SPEED_MS` (salsa feet peak at about 7.5 m/s) or turns
+   faster than :data:`GLITCH_TURN_DEG`, widened by
    :data:`GLITCH_PAD` frames, are re-interpolated between the good frames around them
    (root linearly, rotations by slerp).
 4. **Resampled to 60 fps** (:meth:`offline.motion.skeleton.Motion.resample`).
@@ -62,6 +64,10 @@ START_CALM_S = 0.1
 """How long the joints must stay under :data:`START_SPEED_MS` where the clip starts [s]."""
 GLITCH_SPEED_MS = 10.0
 """A joint faster than this [m/s] mid-clip is a marker glitch."""
+GLITCH_TURN_DEG = 16.0
+"""... and so is a joint turning faster than this per 120 Hz frame (1920 degrees/s; the
+takes' 99.9th percentile is 6-12): a flip about the bone that moves no joint (a neck or a
+foot spinning on its own axis), which the speed test cannot see."""
 GLITCH_PAD = 2
 """Frames mended on each side of a glitch."""
 STANCE_SPEED_MS = 0.15
@@ -88,9 +94,16 @@ def body_only(source: Motion, like: Motion) -> Motion:
     return Motion(like.skeleton, source.fps, source.root_positions, source.rotations[:, idx])
 
 
+def _flips(m: Motion) -> np.ndarray:
+    """(T - 1,) whether some joint turns faster than GLITCH_TURN_DEG per 120 Hz frame."""
+    q = m.rotations
+    turn = 2.0 * np.degrees(np.arccos(np.abs(np.sum(q[1:] * q[:-1], axis=-1)).clip(0.0, 1.0)))
+    return turn.max(axis=1) * (m.fps / 120.0) > GLITCH_TURN_DEG
+
+
 def cut_start(m: Motion) -> tuple[Motion, int]:
     """Drop the frames before the capture settles; returns the clip and frames cut."""
-    fast = _speeds(m) > START_SPEED_MS
+    fast = (_speeds(m) > START_SPEED_MS) | _flips(m)
     calm = max(1, round(START_CALM_S * m.fps))
     for k in range(fast.size - calm):
         if not fast[k : k + calm].any():
@@ -101,7 +114,7 @@ def cut_start(m: Motion) -> tuple[Motion, int]:
 def mend_glitches(m: Motion) -> tuple[Motion, int]:
     """Re-interpolate frames around joint jumps faster than GLITCH_SPEED_MS."""
     fast = np.zeros(m.n_frames, dtype=bool)
-    jumps = np.flatnonzero(_speeds(m) > GLITCH_SPEED_MS)
+    jumps = np.flatnonzero((_speeds(m) > GLITCH_SPEED_MS) | _flips(m))
     for j in jumps:  # the jump is between frames j and j + 1: both sides are suspect
         fast[max(0, j - GLITCH_PAD) : j + 2 + GLITCH_PAD] = True
     root = m.root_positions.copy()

@@ -54,6 +54,12 @@ from offline.motion.skeleton import Motion, Skeleton  # noqa: E402
 DEFAULT_OUT = REPO / "assets" / "motions"
 DEFAULT_FPS = 60
 DEFAULT_SEED = 2006
+TEMPO_FACTORS = (0.8, 1.0, 1.25)
+"""Every move is written at its own tempo and at these multiples of it (``NAME_BPMbpm.bvh``):
+with the synthesis's stretch of +-10 % each move then covers about 0.72-1.38 times its
+tempo, 65-190 BPM over the library. (The moves are key poses on beats, so a variant is the
+same choreography at another tempo.) Three tempi, not a finer spread: each variant adds
+about 130 kB and 8 graph nodes, and the library stays under 15 MB with the salsa."""
 PRECISION = 4
 """Decimals in the BVH files: 0.1 mm and 1e-4 degree (keeps the library under 3 MB)."""
 
@@ -1564,16 +1570,19 @@ def write_library(out: Path, fps: float, seed: int, *, quiet: bool = False) -> l
     from offline.motion.bvh import write_bvh
 
     out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
+    for old in out.glob("*_*bpm.bvh"):  # tempo variants of an earlier run
+        old.unlink()
     entries = []
-    for fn in MOVES:
+    for k, (fn, factor) in enumerate((fn, f) for fn in MOVES for f in TEMPO_FACTORS):
         ch = fn()
-        built = build(ch, fps, rng)
+        base_bpm = ch.bpm
+        ch.bpm = float(round(base_bpm * factor))
+        built = build(ch, fps, np.random.default_rng([seed, k]))
         facts = check(built)
         bad = problems(facts)
         if bad:
-            raise ValueError(f"{ch.move}: " + "; ".join(bad))
-        name = f"{ch.move}.bvh"
+            raise ValueError(f"{ch.move} at {ch.bpm:g} BPM: " + "; ".join(bad))
+        name = f"{ch.move}.bvh" if factor == 1.0 else f"{ch.move}_{ch.bpm:.0f}bpm.bvh"
         write_bvh(built.motion, out / name, on_floor=True, precision=PRECISION)
         entries.append(
             {

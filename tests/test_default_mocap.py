@@ -45,6 +45,9 @@ def test_no_capture_glitch_left(clips: dict[str, Motion]) -> None:
         speed = np.linalg.norm(np.diff(p, axis=0), axis=2).max(axis=1) * m.fps  # [m/s]
         assert speed[:6].max() < 6.0, f"{name} starts with a jump of {speed[:6].max():.1f} m/s"
         assert speed.max() < 10.0, f"{name}: a joint at {speed.max():.1f} m/s"
+        q = m.rotations  # a flip about a bone moves no joint: the turn per frame
+        turn = 2 * np.degrees(np.arccos(np.abs(np.sum(q[1:] * q[:-1], axis=-1)).clip(0, 1)))
+        assert turn.max() <= 32.0 * 60.0 / m.fps, f"{name}: a joint turns {turn.max():.0f} deg"
 
 
 def test_every_clip_stands_on_one_floor_and_never_through_it(clips: dict[str, Motion]) -> None:

@@ -106,21 +106,25 @@ def segment_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def test_library_is_big_and_varied(index: dict, library: list[Clip]) -> None:
-    assert len(library) >= 15
+    moves = {c.entry["move"] for c in library}
+    assert len(moves) >= 15
     total = sum(c.motion.duration_s for c in library)
     assert total >= 60.0, f"{total:.1f} s of motion"
     for c in library:
-        assert 3.0 - 1e-6 <= c.motion.duration_s <= 8.0, c.name
+        assert 2.4 - 1e-6 <= c.motion.duration_s <= 9.5, c.name
         assert c.motion.fps == pytest.approx(60.0)
         assert c.motion.duration_s == pytest.approx(c.entry["duration_s"], abs=1e-3), c.name
-        assert 85 <= c.entry["bpm"] <= 145, c.name
-    assert len({c.entry["bpm"] for c in library}) >= 6, "too few distinct tempi"
+        assert 65 <= c.entry["bpm"] <= 180, c.name
+    assert len({c.entry["bpm"] for c in library}) >= 20, "too few distinct tempi"
     assert {c.entry["intensity"] for c in library} == {"low", "medium", "high"}
-    assert len({c.entry["move"] for c in library}) == len(library)
+    # every move at three tempi (0.8, 1 and 1.25 times its own), one choreography
+    for move in moves:
+        bpms = sorted(c.entry["bpm"] for c in library if c.entry["move"] == move)
+        assert len(bpms) == 3 and bpms[2] / bpms[0] == pytest.approx(1.25 / 0.8, rel=0.03), move
     on_disk = {p.name for p in MOTIONS.glob("*.bvh")}
     assert on_disk == {c.name for c in library}, "index.json and the BVH files disagree"
-    size = sum(p.stat().st_size for p in MOTIONS.iterdir())
-    assert size < 3_000_000, f"the library takes {size / 1e6:.2f} MB"
+    size = sum(p.stat().st_size for p in MOTIONS.iterdir() if p.is_file())
+    assert size < 8_000_000, f"the procedural moves take {size / 1e6:.2f} MB"
 
 
 def test_skeleton_is_the_cmu_body_model(library: list[Clip]) -> None:

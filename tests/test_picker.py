@@ -122,7 +122,8 @@ def test_planned_motion_is_continuous(library: tuple) -> None:
     dots = np.abs(np.sum(q[1:] * q[:-1], axis=-1)).clip(0, 1)
     ang = 2 * np.degrees(np.arccos(dots))  # (T-1, J)
     per_frame = ang.max(axis=1)
-    # measured: max 9.4 deg, median 1.6 deg; without the blend a jump pops by 65 deg
+    # measured: max 9.4 deg, median 1.6 deg with the procedural moves alone; with the salsa
+    # (faster hands and feet) max 17, median 6.8; without the blend a jump pops by 65 deg
     assert per_frame.max() < 4 * np.median(per_frame) + 5.0
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +29,19 @@ CACHE_VERSION = 1
 """Bumped whenever the analysis or the cache layout changes: old entries are then unused."""
 CACHE_ENV = "DANCE_CACHE_DIR"
 """Environment variable naming the cache folder (default: the XDG cache folder)."""
+
+
+_TEMPO_SUFFIX = re.compile(r"_\d+(?:\.\d+)?bpm(?=\.[A-Za-z]+$|$)")
+
+
+def move_name(clip_name: str) -> str:
+    """The move a clip shows: its name less a tempo-variant suffix ``_<BPM>bpm``.
+
+    ``scripts/make_motions.py`` writes every procedural move at several tempi
+    (``march.bvh``, ``march_112bpm.bvh``, ``march_175bpm.bvh``): one move, three clips. The
+    variety rules (``offline.synthesis.synthesize``, ``realtime_dance.picker``) count moves.
+    """
+    return _TEMPO_SUFFIX.sub("", clip_name)
 
 
 def default_cache_dir() -> Path:

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
 from offline.errors import DanceError
-from offline.motion.database import MotionDatabase
+from offline.motion.database import MotionDatabase, move_name
 from offline.motion.skeleton import Motion
 from offline.music import MusicAnalysis
 from offline.synthesis import graph as graph_mod
@@ -64,9 +64,10 @@ REST_SETTLE_S: float = 0.5
 """After the music's last beat the dance slows to a stop over this long [s] (see
 :func:`come_to_rest`)."""
 MAX_RUN_S: float = 16.0
-"""Longest one clip may play in a row [s] (slots of the same clip back to back)."""
+"""Longest one move may play in a row [s] (slots of the same move back to back; the tempo
+variants of a move are one move, :func:`offline.motion.database.move_name`)."""
 DISTINCT_PER_MIN: int = 6
-"""Fewest distinct clips in any minute of the dance (pro rata for shorter music)."""
+"""Fewest distinct moves in any minute of the dance (pro rata for shorter music)."""
 MAX_VARY_ROUNDS: int = 200
 """Most bans :func:`_vary` adds before it settles for what it has."""
 RELAX_STEPS: tuple[tuple[float, float], ...] = (
@@ -271,7 +272,7 @@ def _vary(
     """
     if len(slots) < 2:
         return result, 0
-    names = [db.clips[c.clip].name for c in _choice(cands, result)]
+    names = [move_name(db.clips[c.clip].name) for c in _choice(cands, result)]
     duration_s = slots[-1].end_s - slots[0].start_s
     skip: set[tuple[int, str]] = set()
     levels = [edges, *looser]  # the edge lists, strictest first
@@ -290,7 +291,7 @@ def _vary(
         skip.add(v)
         if k in fixed:
             continue
-        out = np.array([db.clips[c.clip].name == clip for c in cands[k]])
+        out = np.array([move_name(db.clips[c.clip].name) == clip for c in cands[k]])
         if (out | banned[k]).all():
             continue  # the slot has nothing else
         ban = [x.copy() for x in banned]
@@ -307,7 +308,7 @@ def _vary(
         if again is None:
             continue
         banned, level, result, bans = ban, lv, again, bans + 1
-        names = [db.clips[c.clip].name for c in _choice(cands, result)]
+        names = [move_name(db.clips[c.clip].name) for c in _choice(cands, result)]
     return result, bans
 
 
