@@ -228,3 +228,12 @@ def test_cli_folder_errors(tmp_path: Path) -> None:
     empty.mkdir()
     r = dance("db", "info", str(empty), cwd=tmp_path, cache=tmp_path / "c")
     assert r.returncode == 2 and "no BVH or AMC files" in r.stderr
+
+
+def test_move_name_joins_the_tempo_variants_of_a_move() -> None:
+    from offline.motion.database import move_name
+
+    assert move_name("march_175bpm.bvh") == move_name("march.bvh") == "march.bvh"
+    assert move_name("step_touch_clap_96bpm.bvh") == "step_touch_clap.bvh"
+    assert move_name("cmu_salsa/60_01.bvh") == "cmu_salsa/60_01.bvh"
+    assert move_name("bpm_test.bvh") == "bpm_test.bvh"  # no number: not a variant
