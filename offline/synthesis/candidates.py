@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from offline.errors import DanceError
-from offline.motion.database import ClipAnalysis
+from offline.motion.database import ClipAnalysis, move_name
 from offline.music import MusicAnalysis
 
 STRETCHES = np.round(np.arange(0.90, 1.1001, 0.01), 2)
@@ -38,7 +38,8 @@ TOLERANCE_S: float = 0.07
 MAX_SLOT_BEATS: int = 8
 """Longest slot [beats]; segments are cut into the fewest slots of at most this many."""
 KEEP_PER_SLOT: int = 15
-"""Candidates kept per slot (best rhythm scores), at most :data:`KEEP_PER_CLIP` per clip."""
+"""Candidates kept per slot (best rhythm scores), at most :data:`KEEP_PER_CLIP` per move
+(the tempo variants of a move together, :func:`offline.motion.database.move_name`)."""
 KEEP_PER_CLIP: int = 6
 MIN_SCORE: float = 0.5
 """Candidates below this rhythm score are dropped (the "thresholding" of §6.1), unless a
@@ -241,6 +242,7 @@ def find_candidates(
     ``allowed`` restricts the clips searched (used for pins).
     """
     found: list[Candidate] = []
+    blocks: list[tuple[int, float, bool, int, np.ndarray, np.ndarray]] = []
     rel = slot.beats_s - slot.start_s
     variants: list[tuple[bool, int, np.ndarray]] = [(False, 0, rel)]
     if rel.size >= 2:
@@ -267,37 +269,33 @@ def find_candidates(
                 sc = rhythm_scores(a, float(s), target, keys, slot.duration_s)
                 if half:
                     sc = sc * HALF_TIME_WEIGHT
-                for start, score in zip(a, sc, strict=True):
-                    found.append(
-                        Candidate(
-                            slot.index,
-                            c_idx,
-                            float(start),
-                            float(s),
-                            half,
-                            float(score),
-                            0.0,
-                            phase,
-                        )
-                    )
-    if not found:
+                blocks.append((c_idx, float(s), half, phase, a, sc))
+    if not blocks:
         return []
-    found.sort(key=lambda c: (-c.score, abs(c.stretch - 1.0), c.half_time, c.clip, c.start_s))
-    best = found[0].score
+    best = max(float(b[5].max()) for b in blocks)
     floor = max(min(min_score, best), best - SCORE_MARGIN)
+    # Candidate objects only for the scores that can be kept (there are 10^4-10^5 others)
+    for c_idx, s, half, phase, a, sc in blocks:
+        for k in np.flatnonzero(sc >= floor):
+            found.append(
+                Candidate(slot.index, c_idx, float(a[k]), s, half, float(sc[k]), 0.0, phase)
+            )
+    found.sort(key=lambda c: (-c.score, abs(c.stretch - 1.0), c.half_time, c.clip, c.start_s))
     chosen: list[Candidate] = []
-    per_clip: dict[int, int] = {}
+    per_move: dict[str, int] = {}
     seen: set[tuple[int, int, int, int]] = set()
+    moves = {c.clip: move_name(clips[c.clip].name) for c in found}
     for c in found:
         if c.score < floor or len(chosen) >= keep:
             break
-        if per_clip.get(c.clip, 0) >= keep_per_clip or c.key in seen:
+        # the cap is per move: the tempo variants of one move would otherwise fill a slot
+        if per_move.get(moves[c.clip], 0) >= keep_per_clip or c.key in seen:
             continue
         # two candidates of one clip starting within a beat of each other are one choice
         if any(o.clip == c.clip and abs(o.start_s - c.start_s) < 0.25 for o in chosen):
             continue
         seen.add(c.key)
-        per_clip[c.clip] = per_clip.get(c.clip, 0) + 1
+        per_move[moves[c.clip]] = per_move.get(moves[c.clip], 0) + 1
         chosen.append(c)
     return [
         Candidate(

@@ -203,23 +203,28 @@ def _pinned_candidates(
 def _violation(
     names: list[str], slots: list[Slot], duration_s: float, skip: set[tuple[int, str]]
 ) -> tuple[int, str] | None:
-    """A (slot, clip) whose ban would mend the first break of the variety rules, or None.
+    """A (slot, move) whose ban would mend the first break of the variety rules, or None.
 
-    Rule 1: no clip plays more than :data:`MAX_RUN_S` in a row -- ban it on the slot where
-    its run crosses that length. Rule 2: every window of a minute (the whole dance if it
-    is shorter) holds :data:`DISTINCT_PER_MIN` distinct clips, pro rata -- ban the
-    window's most used clip on its middle slot there. ``skip`` holds bans that were tried
-    and left no connectable sequence.
+    ``names`` are the moves of the slots (:func:`offline.motion.database.move_name`).
+    Rule 1: no move plays more than :data:`MAX_RUN_S` in a row -- ban it on the slot where
+    its run crosses that length (or, if that was tried, on another slot of the run).
+    Rule 2: every window of a minute (the whole dance if it is shorter) holds
+    :data:`DISTINCT_PER_MIN` distinct moves, pro rata -- ban the window's most used move
+    on its middle slot there. ``skip`` holds the bans tried already.
     """
     n = len(slots)
     start = 0
     for k in range(1, n + 1):
         if k == n or names[k] != names[start]:
             if slots[k - 1].end_s - slots[start].start_s > MAX_RUN_S:
-                for j in range(start, k):
-                    if slots[j].end_s - slots[start].start_s > MAX_RUN_S and (
-                        (j, names[j]) not in skip
-                    ):
+                # the slot where the run crosses the limit, else any other slot of the run
+                # (from the crossing back), so that a slot with nothing else to play
+                # does not keep the run whole
+                cross = next(
+                    j for j in range(start, k) if slots[j].end_s - slots[start].start_s > MAX_RUN_S
+                )
+                for j in [*range(cross, k), *range(cross - 1, start - 1, -1)]:
+                    if (j, names[j]) not in skip:
                         return j, names[j]
             start = k
     window = min(60.0, duration_s)
@@ -263,8 +268,8 @@ def _vary(
     song was 7 pieces of one clip; 54 s of one move). Each round keeps the exact optimum
     of Eq. 25 among the sequences that respect every ban so far. A ban that leaves no
     connectable sequence is tried again with the looser connectivity thresholds of
-    :data:`RELAX_STEPS` (``looser``, one edge list per step) on the two boundaries of the
-    banned slot only; if none connects, it is lifted and not tried again.
+    :data:`RELAX_STEPS` (``looser``, one edge list per step, then every edge) on the two
+    boundaries of the banned slot only; if none connects, it is lifted and not tried again.
 
     Returns
     -------
@@ -275,7 +280,9 @@ def _vary(
     names = [move_name(db.clips[c.clip].name) for c in _choice(cands, result)]
     duration_s = slots[-1].end_s - slots[0].start_s
     skip: set[tuple[int, str]] = set()
-    levels = [edges, *looser]  # the edge lists, strictest first
+    # the edge lists, strictest first; last, every edge (the transitions of §6.4 join any
+    # two poses smoothly, only less naturally)
+    levels = [edges, *looser, [np.ones_like(e) for e in edges]]
     level = [0] * len(edges)  # per boundary: which of them it uses
     banned = [np.zeros(len(c), dtype=bool) for c in cands]
 
