@@ -21,7 +21,7 @@ from offline.motion.bvh import read_bvh
 from offline.motion.skeleton import Motion, Skeleton
 
 DATA = Path(__file__).parent / "data"
-SOURCE = ROOT / "assets" / "motions" / "step_touch.bvh"
+SOURCE = DATA / "rig_source.bvh"
 MUSIC = ROOT / "assets" / "music" / "demo.ogg"
 RIGS = ["bandai_rig.bvh", "mixamo_rig.bvh"]
 HANDS = {B.LINK_NAMES.index("l_hand"), B.LINK_NAMES.index("r_hand")}
@@ -30,7 +30,7 @@ SPINE = {B.LINK_NAMES.index("spine"), B.LINK_NAMES.index("neck")}
 
 
 def _source() -> Motion:
-    return read_bvh(SOURCE).resample(30.0).cut(0, 120)
+    return read_bvh(SOURCE)
 
 
 def test_bandai_rig_maps_hips_not_its_floor_root_and_extends_the_bare_hands() -> None:

@@ -1,7 +1,8 @@
 """Write the exported-rig fixtures ``bandai_rig.bvh`` and ``mixamo_rig.bvh`` (run once).
 
-Both carry the motion of one of our own default clips (``assets/motions/step_touch.bvh``,
-procedural, the project's licence) retargeted onto the joint layout of a real exporter,
+Both carry the motion of one of our own default clips (4 s of
+``assets/motions/step_touch.bvh``, procedural, the project's licence, frozen in
+``rig_source.bvh``) retargeted onto the joint layout of a real exporter,
 so a test can load a rig as such tools write it without shipping anyone's data:
 
 - ``bandai_rig.bvh``: the Bandai Namco Research Motion Dataset layout. Root
@@ -33,7 +34,10 @@ sys.path.insert(0, str(ROOT))
 from offline.motion.bvh import read_bvh, write_bvh  # noqa: E402
 from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul  # noqa: E402
 
-SOURCE = ROOT / "assets" / "motions" / "step_touch.bvh"
+FROM = ROOT / "assets" / "motions" / "step_touch.bvh"
+SOURCE = Path(__file__).resolve().parent / "rig_source.bvh"
+"""The source motion, frozen: 4 s of ``FROM`` at 30 fps, written on the first run, so the
+fixtures and the tests that compare them with it do not change when the library does."""
 FPS = 30.0
 SECONDS = 4.0
 CM = 100.0
@@ -91,8 +95,9 @@ class _Rig:
 
 
 def _source() -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], dict[str, np.ndarray]]:
-    m = read_bvh(SOURCE).resample(FPS)
-    m = m.cut(0, round(SECONDS * FPS))
+    if not SOURCE.exists():
+        write_bvh(read_bvh(FROM).resample(FPS).cut(0, round(SECONDS * FPS)), SOURCE)
+    m = read_bvh(SOURCE)
     q, p = m.global_transforms()
     sites = m.end_site_positions((q, p))
     names = m.skeleton.names
