@@ -17,7 +17,9 @@ hit F of the motion beats found by the joint-speed detector
 (:func:`offline.metrics.motion_beats`, independent of the planner) against the exact beats
 (check >= 0.8 on 9 of the 10), beside our own key-poses' hit F.
 (c) The same variety numbers for ``dance play --fast`` (the streaming picker, through
-the CLI), from its ``segment`` events.
+the CLI), from its ``segment`` events; and sync on the motion as drawn: the stream run
+in-process as ``dance render`` runs it, the picker's pose sampled at 60 fps exactly as the
+renderer samples it, its joint-speed motion beats against the exact beats.
 """
 
 from __future__ import annotations
@@ -225,11 +227,49 @@ def synth_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> N
     )
 
 
+def drawn_hit_f(path: Path, truth: np.ndarray, db: MotionDatabase, cache: Path) -> float:
+    """Hit F of the joint-speed motion beats of the streamed dance as drawn (see (c))."""
+    from offline.audio import load_audio
+    from offline.motion.skeleton import Motion
+    from offline.synthesis.graph import build_graph
+    from realtime_dance.picker import Picker
+    from realtime_dance.session import EventLog, LoopedFeeder, make_ring, run_session
+
+    y, sr = load_audio(path, sr=None)
+    picker = Picker(db, build_graph(db, cache_dir=str(cache)))
+    fps = 60.0
+    n = int(len(y) / sr * fps)
+    roots: list[np.ndarray] = []
+    rots: list[np.ndarray] = []
+    nxt = 0
+
+    def sample_until(now_s: float) -> None:
+        nonlocal nxt
+        while nxt < n and nxt / fps <= now_s:
+            pose = picker.sample(nxt / fps)
+            if pose is not None:
+                roots.append(pose[0])
+                rots.append(pose[1])
+            elif roots:
+                roots.append(roots[-1])
+                rots.append(rots[-1])
+            nxt += 1
+
+    source = LoopedFeeder(np.asarray(y, dtype=np.float32), make_ring(sr, 1), samplerate=sr)
+    with EventLog(None) as events:
+        run_session(source, picker, events=events, fast=True, on_frame=sample_until)
+    sample_until(np.inf)
+    start_s = (n - len(roots)) / fps  # before the first pose nothing is drawn
+    drawn = Motion(picker.skeleton, fps, np.array(roots), np.array(rots))
+    beats = metrics.motion_beats(drawn) + start_s
+    return metrics.hit_f_measure(truth[truth >= start_s], beats)[0]
+
+
 def play_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> None:
     paths = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     paths += sorted((data / "music" / "recordings").glob("*.ogg"))
     rows = []
-    met = 0
+    met = synced = n_synced = 0
     for path in paths:
         with tempfile.TemporaryDirectory() as tmp:
             ev = Path(tmp) / "ev.jsonl"
@@ -248,14 +288,31 @@ def play_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> No
         n, fewest, longest = variety(spans)
         met += fewest >= 6 and longest <= 16.0
         jumps = sum(e["kind"] == "jump" for e in segs) / max(1, len(segs))
+        beats_file = path.with_suffix(".beats")
+        drawn = float("nan")
+        if beats_file.exists():
+            truth = np.loadtxt(beats_file, comments="#", ndmin=2)[:, 0]
+            drawn = drawn_hit_f(path, truth, db, cache)
+            synced += drawn >= 0.8
+            n_synced += 1
         rows.append(
-            [path.stem[:28], str(n), fmt(fewest, ".1f"), fmt(longest, ".1f"), fmt(jumps, ".2f")]
+            [
+                path.stem[:28],
+                str(n),
+                fmt(fewest, ".1f"),
+                fmt(longest, ".1f"),
+                fmt(jumps, ".2f"),
+                fmt(drawn, ".2f"),
+            ]
         )
     print("(c) dance play --fast with the default library (the streaming picker)")
-    print(table(["music", "moves", "fewest/min", "longest run s", "share of jumps"], rows))
+    heads = ["music", "moves", "fewest/min", "longest run s", "share of jumps", "drawn hit F"]
+    print(table(heads, rows))
     print(
-        f"variety met on {met}/{len(rows)}. share of jumps: moves that change clip or place"
-        " in it (issue 13 asks for phrases).\n"
+        f"variety met on {met}/{len(rows)}; drawn hit F >= 0.8 on {synced}/{n_synced}. share of"
+        " jumps: moves that change clip or place\n  in it (issue 13 asks for phrases). drawn"
+        " hit F: joint-speed motion beats of the pose the renderer draws (60 fps) against\n"
+        "  the exact beats, +-70 ms, from the first drawn frame.\n"
     )
 
 

@@ -77,8 +77,10 @@ at 0.8 or 1.25 costs about one extra repeat (:data:`REPEAT_S`), so it is taken o
 leave a loop (one song was danced with the same two key-poses for three minutes)."""
 MAX_SPAN: int = 3
 """Most key-pose intervals one move may play (see :meth:`Picker._choose`)."""
-SPAN_COST: float = 0.15
-"""Cost per key-pose a move passes between beats (an accent off the beat)."""
+SPAN_COST: float = 0.4
+"""Cost per key-pose a move passes between beats (an accent off the beat). On the motion as
+drawn (benchmarks/library.py, joint-speed beats against the exact beats) 0.15 -> 0.4 raised
+the hit F of city_blues_redfarn 0.655 -> 0.686 and of keep_on_rolling 0.597 -> 0.627."""
 MAX_RUN_S: float = 16.0
 """Longest one clip should play in a row [s]: past it, staying in the clip costs
 :data:`RUN_PENALTY` (as the offline synthesis's variety rule)."""
