@@ -291,7 +291,7 @@ class FootSkating:
         return float(np.mean(np.any(self.skating, axis=0)))
 
 
-def _foot_points(motion: Motion) -> np.ndarray:
+def foot_points(motion: Motion) -> np.ndarray:
     """World positions of the ankle and toe of each foot: (2 feet, 2 points, T, 3) [m]."""
     pts = map_skeleton(motion.skeleton, name=motion.name).points(motion)
     return np.stack([np.stack([pts[f"{s}_ankle"], pts[f"{s}_toe"]]) for s in FEET])
@@ -336,7 +336,7 @@ def foot_skating(
     _positive(speed_m_per_s, "speed_m_per_s")
     if floor_m is not None and not np.isfinite(floor_m):
         raise ParameterError(f"floor_m={floor_m} must be a finite height or None")
-    pts = _foot_points(motion)  # (2, 2, T, 3)
+    pts = foot_points(motion)  # (2, 2, T, 3)
     n = pts.shape[2]
     heights = pts[..., 1]  # (2 feet, 2 points, T)
     lowest = np.argmin(heights, axis=1)  # (2, T): which point touches
@@ -578,7 +578,7 @@ def naturalness(motion: Motion, accents_s: np.ndarray | Sequence[float]) -> dict
         return float(np.percentile(a, 98) - np.percentile(a, 2))
 
     torso = max(spread(flex), spread(side))
-    feet = _foot_points(motion)  # (2 feet, 2 points, T, 3)
+    feet = foot_points(motion)  # (2 feet, 2 points, T, 3)
     low = feet[..., 1].min(axis=1)  # (2, T)
     toe_speed = np.linalg.norm(np.gradient(feet[:, 1], 1.0 / motion.fps, axis=1), axis=-1)
     floor = float(np.percentile(low, FLOOR_PERCENTILE))

@@ -49,7 +49,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # run from a checkout without installing
 
-from offline.metrics import _foot_points  # noqa: E402
+from offline.metrics import foot_points  # noqa: E402
 from offline.motion.bvh import read_bvh, write_bvh  # noqa: E402
 from offline.motion.skeleton import Motion, quat_slerp  # noqa: E402
 
@@ -136,7 +136,7 @@ def mend_glitches(m: Motion) -> tuple[Motion, int]:
 
 def on_the_floor(m: Motion) -> tuple[Motion, float, float]:
     """Stance feet at y = 0 and no foot point below it; returns (clip, shift, max lift) [m]."""
-    feet = _foot_points(m)  # (2 feet, 2 points, T, 3)
+    feet = foot_points(m)  # (2 feet, 2 points, T, 3)
     low = feet[..., 1].min(axis=1)  # (2, T) lowest point of each foot
     toe_speed = np.linalg.norm(np.gradient(feet[:, 1], axis=1), axis=-1) * m.fps
     stance = toe_speed < STANCE_SPEED_MS

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from offline.metrics import _foot_points
+from offline.metrics import foot_points
 from offline.motion.bvh import read_bvh
 from offline.motion.skeleton import Motion
 
@@ -52,7 +52,7 @@ def test_no_capture_glitch_left(clips: dict[str, Motion]) -> None:
 
 def test_every_clip_stands_on_one_floor_and_never_through_it(clips: dict[str, Motion]) -> None:
     for name, m in clips.items():
-        feet = _foot_points(m)  # (2 feet, 2 points, T, 3)
+        feet = foot_points(m)  # (2 feet, 2 points, T, 3)
         low = feet[..., 1].min(axis=1)  # (2, T)
         toe_speed = np.linalg.norm(np.gradient(feet[:, 1], axis=1), axis=-1) * m.fps
         stance = toe_speed < 0.15

@@ -192,14 +192,6 @@ def _edges(
     return edges
 
 
-def _pinned_candidates(
-    cands: list[list[Candidate]], pinned: dict[int, tuple[int, float | None]], slots: list[Slot]
-) -> list[Candidate]:
-    """The candidates of slots that a pin filled (the animator's choice is not varied)."""
-    segs = set(pinned)
-    return [cl[0] for cl, s in zip(cands, slots, strict=True) if s.segment in segs and len(cl) == 1]
-
-
 def _violation(
     names: list[str], slots: list[Slot], duration_s: float, skip: set[tuple[int, str]]
 ) -> tuple[int, str] | None:
@@ -438,6 +430,7 @@ def synthesize(
     slots = make_slots(music)
     t = time.perf_counter()
     cands: list[list[Candidate]] = [[] for _ in slots]
+    fixed: set[int] = set()  # slots a pin filled: the animator's choice is not varied
     for seg, (clip_idx, start) in pinned.items():
         seg_slots = [s for s in slots if s.segment == seg]
         # the pinned clip plays from the segment's start for as many of its slots as it
@@ -451,6 +444,7 @@ def synthesize(
                 continue
             for c in pinned_here:
                 cands[c.slot] = [c]
+                fixed.add(c.slot)
             break
     for slot in slots:
         if not cands[slot.index]:
@@ -480,7 +474,6 @@ def synthesize(
         if result is not None:
             break
     assert result is not None  # the last step allows every edge
-    fixed = {c.slot for c in _pinned_candidates(cands, pinned, slots)}
     steps = RELAX_STEPS[RELAX_STEPS.index(used) + 1 :]
     looser = [_edges(cands, slots, graph, pose, move) for pose, move in steps]
     result, bans = _vary(result, cands, slots, db, edges, slot_music, motion_int, fixed, looser)
