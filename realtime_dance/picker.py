@@ -61,7 +61,13 @@ RETIME_MAX: float = 2.0
 REPEAT_S: float = 8.0
 """A node played within this many seconds is not chosen again (unless nothing else fits)."""
 BLEND_S: float = 0.2
-"""Length of the C2 blend after a jump between clips [s]."""
+"""Shortest C2 blend after a jump between clips [s] ..."""
+BLEND_PEAK_DEG_S: float = 900.0
+"""... made longer where the two poses differ so much that a joint would turn faster than
+this at the blend's steepest (15 degrees a frame at 60 fps; the quintic's peak rate is
+1.875 times its mean) ..."""
+BLEND_MAX_S: float = 0.4
+"""... but no longer than this [s], nor than 60 % of the move it blends into."""
 STRETCH_WEIGHT: float = 2.0
 """Cost per unit of |log stretch| in the choice (against |quantile difference| of intensity)."""
 CONTINUE_BONUS: float = 0.05
@@ -130,6 +136,7 @@ class Move:
     place: tuple[np.ndarray, np.ndarray, np.ndarray]
     index: int = 0
     beats_left: int = 1
+    blend_s: float = BLEND_S
     # retiming: music time `pivot_s` shows clip time `pivot_c`; before it the original map
     pivot_s: float | None = None
     pivot_c: float = 0.0
@@ -433,6 +440,8 @@ class Picker:
             index=self._count,
             beats_left=beats,
         )
+        if prev is not None and jump:
+            move.blend_s = self._blend_length(prev, move)
         self._count += 1
         self.moves.append(move)
         self._played.append((start_s, start))
@@ -554,6 +563,16 @@ class Picker:
         rot[0] = quat_mul(yaw, rot[0])
         return root, rot
 
+    def _blend_length(self, prev: Move, move: Move) -> float:
+        """How long to blend from ``prev`` into ``move`` [s]: :data:`BLEND_S`, longer for
+        poses far apart (:data:`BLEND_PEAK_DEG_S`, :data:`BLEND_MAX_S`)."""
+        _, rot_p = self._pose_of(prev, move.start_s)
+        _, rot = self._pose_of(move, move.start_s)
+        dot = np.abs(np.sum(rot_p[1:] * rot[1:], axis=-1)).clip(0.0, 1.0)
+        apart_deg = float(np.degrees(2.0 * np.arccos(dot)).max(initial=0.0))
+        longest = min(BLEND_MAX_S, 0.6 * (move.end_s - move.start_s))
+        return float(np.clip(1.875 * apart_deg / BLEND_PEAK_DEG_S, BLEND_S, max(longest, BLEND_S)))
+
     def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray] | None:
         """The planned pose at music time ``t_s``: root position (3,) [m], rotations (J, 4).
 
@@ -563,10 +582,10 @@ class Picker:
         if move is None:
             return None
         root, rot = self._pose_of(move, t_s)
-        if move.blend_from is not None and t_s < move.start_s + BLEND_S:
+        if move.blend_from is not None and t_s < move.start_s + move.blend_s:
             prev = next((m for m in self.view if m.index == move.blend_from), None)
             if prev is not None:
-                w = _smoothstep5((t_s - move.start_s) / BLEND_S)
+                w = _smoothstep5((t_s - move.start_s) / move.blend_s)
                 root_p, rot_p = self._pose_of(prev, t_s)
                 root = (1.0 - w) * root_p + w * root
                 rot = quat_slerp(rot_p, rot, np.full(rot.shape[0], w))

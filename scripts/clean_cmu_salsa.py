@@ -55,7 +55,7 @@ from offline.motion.skeleton import Motion, quat_slerp  # noqa: E402
 
 DEFAULT_SRC = REPO.parent / "shared" / "data" / "motion" / "cmu_salsa"
 DEFAULT_OUT = REPO / "assets" / "motions" / "cmu_salsa"
-SKELETON_FROM = REPO / "assets" / "motions" / "step_touch.bvh"
+SKELETON_FROM = REPO / "assets" / "motions" / "step_touch.bvh.gz"
 FPS = 60.0
 PRECISION = 4
 START_SPEED_MS = 6.0

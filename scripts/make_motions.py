@@ -2,43 +2,49 @@
 
 Usage: ``python scripts/make_motions.py [--out assets/motions] [--fps 60] [--seed 2006]``.
 
-Every clip is animated here, from key poses written in this file; no motion capture is read
-or copied. The skeleton is the body model of the CMU salsa clips (same joint names without
-fingers and eyes, same rest offsets, same BVH channel orders: root ``hip`` with
-``Xposition Yposition Zposition Zrotation Yrotation Xrotation``, joints ``Zrotation
-Xrotation Yrotation``), y up, metres, facing +z at rest (the toe end sites lie ahead of the
-ankles along +z), the character's right on -x.
+The moves are data: one TOML file per move in ``scripts/moves/`` (its key poses per beat,
+in sections that a 16-beat ``phrase`` strings together, mirrored and varied; the vocabulary
+is in ``scripts/moves/README.md``). This file is the one engine that animates them; no
+motion capture is read or copied. The skeleton is the body model of the CMU salsa clips
+(same joint names without fingers and eyes, same rest offsets, same BVH channel orders:
+root ``hip`` with ``Xposition Yposition Zposition Zrotation Yrotation Xrotation``, joints
+``Zrotation Xrotation Yrotation``), y up, metres, facing +z at rest (the toe end sites lie
+ahead of the ankles along +z), the character's right on -x.
 
-How a clip is made (Shiratori et al. 2006, §4: key-poses are the stops of the body):
+How a clip is made (Shiratori et al. 2006, §4: key-poses are the local minima of weight
+effort, Eq. 3-4 -- a slowing of the whole body, not every joint stopping):
 
-- A move is a list of key poses, one on every beat (or every two beats for slow moves).
-  A key pose is a full set of scalar parameters: root position, heading and tilt, spine and
+- A key pose is a full set of scalar parameters: root position, heading and tilt, spine and
   head bends, arm angles, and for each foot the toe position on the floor, yaw and pitch.
 - Between two keys every parameter follows a minimum-jerk (quintic smoothstep) curve,
   optionally plus a bump ``64 s^3 (1 - s)^3`` (a foot lifting, a dip of the knees, an arc
-  of the arms). Both have zero velocity and acceleration at the keys, so every joint is C2
-  in time and *stops* at each key: the total joint speed has its minima on the beats.
+  of the arms). The root and the upper body blend that with a spline through the keys
+  (:data:`FLOW`), so they carry on through a key unless they turn there; the arms and the
+  head arrive a little after the body (:data:`FOLLOW`, follow-through); the trunk rocks
+  from side to side and circles forward and back with the beat (the groove). The body's
+  speed dips on every key, so the analysis finds its key-poses on the beats, but it does
+  not freeze there.
 - Legs are solved by analytic two-link IK from the hip to the ankle target (knee towards
   the toes), so a planted foot stays exactly where it was put while the root bounces, shifts
   and turns; a smooth minimum keeps the root low enough for both legs to reach. A jump
   (``hop``) extends the legs to that reach and lifts the whole body, feet included, on a
   bump between two landings; feet may change place or heading only while lifted.
-- Each clip is checked as it is built (feet planted, on the floor, knees, elbows, stops on
-  the keys); a move that breaks a rule stops the script with a message.
+- Each clip is checked as it is built (feet planted, on the floor, knees, elbows); a move
+  that breaks a rule stops the script with a message.
 
-Besides the BVH files it writes ``index.json`` (per clip: ``file``, ``move``, ``bpm``,
-``beats_s`` = the key-pose times, ``duration_s``, ``intensity``) and ``README.md``.
-Output is deterministic for a given ``--seed`` (which only varies the spine and head
-amplitudes by a few per cent).
+Besides the clips (``<move>.bvh.gz``, and ``<move>_<bpm>bpm.bvh.gz`` at 0.8 and 1.25 times
+its tempo) it writes ``index.json`` (per clip: ``file``, ``move``, ``bpm``, ``beats_s`` = the
+key-pose times, ``duration_s``, ``intensity``) and ``README.md``. Output is deterministic
+for a given ``--seed`` (which only varies the spine and head amplitudes by a few per cent).
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import gzip
 import json
 import sys
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -217,6 +223,9 @@ class Choreo:
     intensity: str
     description: str
     beats_per_key: int = 1
+    groove: float = 1.0
+    """Scale of the groove (:data:`GROOVE_DEG`); -1 circles the other way round, for a move
+    whose own side bends would otherwise work against it."""
     keys: list[Key] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -302,15 +311,6 @@ def swing(side: str, lift: float = 0.06, pitch: float = 14.0, delay: float = 0.1
     return {"bump": b, "window": w}
 
 
-def merge(*parts: dict) -> dict:
-    """Merge several ``swing``-style dicts (and plain ``bump=``/``window=`` dicts)."""
-    out: dict[str, dict] = {"bump": {}, "window": {}}
-    for p in parts:
-        for k in ("bump", "window"):
-            out[k].update(p.get(k, {}))
-    return out
-
-
 def foot(side: str, x: float, z: float, yaw: float | None = None, pitch: float = 0.0) -> dict:
     """Pose parameters placing ``side``'s toe at (x, z) on the floor [m], heading ``yaw``."""
     if yaw is None:
@@ -327,10 +327,6 @@ def foot(side: str, x: float, z: float, yaw: float | None = None, pitch: float =
 def arms(**kw: float) -> dict[str, float]:
     """Both arms alike: ``arms(elev=60)`` -> ``{"r_elev": 60, "l_elev": 60}``."""
     return {f"{s}_{k}": v for s in SIDES for k, v in kw.items()}
-
-
-def arm(side: str, **kw: float) -> dict[str, float]:
-    return {f"{side}_{k}": v for k, v in kw.items()}
 
 
 @functools.cache
@@ -401,12 +397,20 @@ minimum of weight effort, Eq. 3-4, not zero speed)."""
 FLOW_KEY_S = 0.7
 """Keys further apart than this [s] flow less (in proportion): a slow move's accent would
 otherwise melt into the flow."""
-GROOVE_FWD = 6.0
-"""The groove: the trunk rocks forward on one key and back on the next, by this much [deg]
-either way (60 % in the abdomen, 40 % in the chest); before it the trunk bent less than 4
-degrees in 10 of the 18 moves."""
-GROOVE_SIDE = 3.0
-"""... and bends to the right and to the left with it, by this much [deg]."""
+GROOVE_DEG = 9.0
+"""The groove: how far the chest circles [deg] (60 % of it in the abdomen, 40 % in the
+chest), to the right and the left on alternate keys, forward and back between them;
+before it the trunk bent less than 4 degrees in 10 of the 18 moves."""
+
+
+FOLLOW = (
+    (tuple(f"{s}_{a}" for s in SIDES for a in ARM_PARAMS), 0.10),
+    (("neck_", "head_"), 0.10),
+)
+FOLLOW_MAX_S = 0.04
+"""... and at most this late [s]: a slow move's arms are its accent."""
+"""Follow-through: (parameters, how late they arrive [keys]). Faded to none over the first
+and last key, so a clip still starts and ends in its keyed pose."""
 
 
 def _through(v: np.ndarray, tk: np.ndarray, i: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -648,20 +652,31 @@ def build(ch: Choreo, fps: float, rng: np.random.Generator) -> Built:
     n = round(tk[-1] * fps) + 1
     times = np.arange(n) / fps
     p = evaluate(ch, times)
+    key_s = float(np.median(np.diff(tk)))
+    fade = ease(times / key_s) * ease((tk[-1] - times) / key_s)
+    # follow-through: the arms and the head arrive a little after the body's key, so the
+    # body's accent is a slowing, not every joint stopping at once (all of an arm's
+    # parameters lag alike, both arms alike, so that claps still meet)
+    for prefixes, lag in FOLLOW:
+        late = evaluate(ch, times - min(lag * key_s, FOLLOW_MAX_S) * fade)
+        for k in PARAMS:
+            if k.startswith(prefixes):
+                p[k] = late[k]
     # a few per cent of deterministic variety in the spine and head, per clip (the arms are
     # left exact so that claps meet)
     for k in PARAMS:
         if k.startswith(SPINE_JOINTS):
             p[k] = p[k] * (1.0 + 0.05 * rng.uniform(-1.0, 1.0))
-    # the groove: the trunk rides each accent, faded in and out over the first and last key
-    key_s = tk[1] - tk[0]
-    fade = ease(times / key_s) * ease((tk[-1] - times) / key_s)
-    # over two keys, so that it turns (stops) on the keys only: a wave of period one key
-    # would also stop between them, and the analysis would find accents off the beat
-    rock = fade * np.cos(np.pi * times / key_s)
-    p["abd_fwd"] = p["abd_fwd"] + 0.6 * GROOVE_FWD * rock
-    p["chest_fwd"] = p["chest_fwd"] + 0.4 * GROOVE_FWD * rock
-    p["abd_side"] = p["abd_side"] + GROOVE_SIDE * rock
+    # the groove: the chest circles, to the right on one key and to the left on the next,
+    # forward and back in between, faded in and out over the first and last key. Bent
+    # alike both ways it turns at an even speed (a body roll): the trunk is still moving
+    # through each accent while the legs and arms slow into it, and it adds no stop of
+    # its own off the beat (a rock forward and back alone would stop between the keys)
+    phase = np.pi * times / key_s
+    for joint, share in (("abd", 0.6), ("chest", 0.4)):
+        amp = share * GROOVE_DEG * ch.groove * fade
+        p[f"{joint}_side"] = p[f"{joint}_side"] + amp * np.cos(phase)
+        p[f"{joint}_fwd"] = p[f"{joint}_fwd"] + amp * np.sin(phase)
     sk = SKELETON
     rot = np.zeros((n, sk.n_joints, 4))
     rot[..., 3] = 1.0
@@ -696,764 +711,209 @@ def build(ch: Choreo, fps: float, rng: np.random.Generator) -> Built:
     return Built(ch, motion, tk, lifted, planted)
 
 
-# ------------------------------------------------------------------ the moves
+# ------------------------------------------------------------------ the moves, as data
 
-MOVES: list[Callable[[], Choreo]] = []
+MOVES_DIR = Path(__file__).resolve().parent / "moves"
+"""One TOML file per move (``scripts/moves/*.toml``): its key poses per beat, in sections
+that a ``phrase`` strings together; see ``scripts/moves/README.md`` for the vocabulary."""
 
-
-def move(fn: Callable[[], Choreo]) -> Callable[[], Choreo]:
-    MOVES.append(fn)
-    return fn
-
-
-@move
-def sway() -> Choreo:
-    """Weight shifts from foot to foot, hips and arms following: the gentlest move."""
-    c = Choreo("sway", 90, "low", "weight shift side to side, relaxed arms")
-    for k in range(6):
-        s = 1.0 if k % 2 == 0 else -1.0  # +1: weight over the right foot
-        c.key(
-            x=-0.05 * s,
-            y=STAND_Y - 0.02,
-            roll=-4.0 * s,
-            abd_side=3.0 * s,
-            chest_side=2.0 * s,
-            head_side=-3.0 * s,
-            neck_fwd=4.0,
-            abd_twist=-5.0 * s,
-            r_elev=14 + 6 * s,
-            l_elev=14 - 6 * s,
-            r_swing=25 - 15 * s,
-            l_swing=25 + 15 * s,
-            r_elbow=28 + 10 * s,
-            l_elbow=28 - 10 * s,
-            bump={"y": 0.01},
-        )
-    c.home()
-    return c
+_SPINE_SIGNED = tuple(f"{j}_{a}" for j in SPINE_JOINTS for a in ("side", "twist"))
+MIRRORED = {"x", "dx", "yaw", "roll", "turn", *_SPINE_SIGNED}
+"""Scalars that change sign in a mirrored section (besides the feet's ``tx`` and ``fyaw``,
+and the swap of ``r_`` and ``l_``)."""
+_RIGHT_LEFT = {"r": "l", "l": "r"}
+_REST_ARMS = {"elev": 10.0, "swing": 20.0, "elbow": 5.0, "twist": 0.0, "wrist": 0.0}
 
 
-@move
-def arm_wave() -> Choreo:
-    """Both arms overhead, waving side to side; key poses every two beats."""
-    c = Choreo(
-        "arm_wave",
-        96,
-        "low",
-        "arms overhead swaying side to side (keys every 2 beats)",
-        beats_per_key=2,
-    )
-    for k in range(5):
-        s = 1.0 if k % 2 == 0 else -1.0  # +1: lean to the right
-        c.key(
-            x=-0.035 * s,
-            y=STAND_Y - 0.02,
-            roll=-3.0 * s,
-            abd_side=6.0 * s,
-            chest_side=6.0 * s,
-            neck_side=-4.0 * s,
-            head_side=-3.0 * s,
-            **arms(twist=-20),
-            r_elev=150 - 18 * s,
-            l_elev=150 + 18 * s,
-            r_swing=30 - 20 * s,
-            l_swing=30 + 20 * s,
-            r_elbow=20 + 12 * s,
-            l_elbow=20 - 12 * s,
-            r_wrist=10 * s,
-            l_wrist=-10 * s,
-            bump={"y": 0.01, "r_elbow": 10, "l_elbow": 10} if k else {"r_elev": 10, "l_elev": 10},
-        )
-    c.home(bump={"r_elev": 15, "l_elev": 15})
-    return c
+def _swap(name: str) -> str:
+    side, _, rest = name.partition("_")
+    return f"{_RIGHT_LEFT[side]}_{rest}" if side in _RIGHT_LEFT and rest else name
 
 
-@move
-def bounce() -> Choreo:
-    """Knees bend on every beat; shoulders twist from side to side in between."""
-    c = Choreo("bounce", 100, "low", "knee bounce on the beat with a torso twist")
-    for k in range(7):
-        s = 1.0 if k % 2 == 0 else -1.0
-        c.key(
-            y=STAND_Y - 0.045,
-            abd_twist=8.0 * s,
-            chest_twist=6.0 * s,
-            head_twist=-6 * s,
-            neck_fwd=6.0,
-            head_fwd=-4.0 + 4.0,
-            r_elev=25 - 10 * s,
-            l_elev=25 + 10 * s,
-            r_swing=60 + 20 * s,
-            l_swing=60 - 20 * s,
-            **arms(elbow=85, twist=-10),
-            r_fpitch=0.0,
-            l_fpitch=0.0,
-            bump={
-                "y": 0.035 if k else 0.0,
-                "r_fpitch": 8.0 if k else 0.0,
-                "l_fpitch": 8.0 if k else 0.0,
-            },
-        )
-    c.home(bump={"y": 0.01})
-    return c
+def _mirror_scalar(name: str, v: object) -> object:
+    negate = name in MIRRORED or name.endswith(("_tx", "_fyaw"))
+    return -v if negate and isinstance(v, (int, float)) else v  # type: ignore[operator]
 
 
-@move
-def step_touch() -> Choreo:
-    """Side step right, touch left, side step left, touch right; arms swing with the step."""
-    c = Choreo("step_touch", 112, "medium", "side step and touch, arms swinging to the step")
-    step = 0.20
-    for cycle in range(2):
-        last = cycle == 1
-        xr = -FOOT_X - step
-        c.key(  # 1: step right
-            **foot("r", xr, FOOT_Z),
-            x=xr + 0.12,
-            y=STAND_Y - 0.04,
-            roll=-2.0,
-            abd_twist=-10.0,
-            head_twist=8.0,
-            r_elev=40,
-            r_swing=-10,
-            l_elev=35,
-            l_swing=80,
-            r_elbow=35,
-            l_elbow=60,
-            r_wrist=0,
-            l_wrist=-15,
-            **merge(swing("r", 0.07), {"bump": {"y": 0.02}}),
-        )
-        c.key(  # 2: touch left beside the right foot
-            **foot("l", xr + 0.2, FOOT_Z + 0.03, pitch=28.0),
-            x=xr + 0.05,
-            y=STAND_Y - 0.02,
-            roll=-5.0,
-            abd_twist=-4.0,
-            head_twist=3.0,
-            r_elev=22,
-            r_swing=10,
-            l_elev=22,
-            l_swing=40,
-            r_elbow=55,
-            l_elbow=55,
-            r_wrist=0,
-            l_wrist=0,
-            **merge(swing("l", 0.05), {"bump": {"y": 0.015}}),
-        )
-        c.key(  # 3: step left, back to where it started
-            **foot("l", FOOT_X, FOOT_Z),
-            x=FOOT_X - 0.12,
-            y=STAND_Y - 0.04,
-            roll=2.0,
-            abd_twist=10.0,
-            head_twist=-8.0,
-            l_elev=40,
-            l_swing=-10,
-            r_elev=35,
-            r_swing=80,
-            r_elbow=60,
-            l_elbow=35,
-            r_wrist=-15,
-            l_wrist=0,
-            **merge(swing("l", 0.07), {"bump": {"y": 0.02}}),
-        )
-        c.key(  # 4: touch right beside the left foot (close it, flat, on the last one)
-            **foot("r", -FOOT_X, FOOT_Z + (0.0 if last else 0.03), pitch=0.0 if last else 28.0),
-            x=0.0 if last else FOOT_X - 0.05,
-            y=STAND_Y - (0.0 if last else 0.02),
-            roll=0.0 if last else 5.0,
-            abd_twist=0.0 if last else 4.0,
-            head_twist=0.0 if last else -3.0,
-            r_wrist=0,
-            l_wrist=0,
-            **(
-                arms(elev=10, swing=20, elbow=5)
-                if last
-                else {
-                    "r_elev": 22,
-                    "r_swing": 40,
-                    "l_elev": 22,
-                    "l_swing": 10,
-                    "r_elbow": 55,
-                    "l_elbow": 55,
-                }
-            ),
-            **merge(swing("r", 0.05), {"bump": {"y": 0.015}}),
-        )
-    return c
+def mirror_key(entry: dict) -> dict:
+    """The same key pose for the other side: right <-> left, across the body's midline."""
+    out: dict = {}
+    for k, v in entry.items():
+        if k in ("r", "l"):
+            out[_RIGHT_LEFT[k]] = v  # arm angles are in each side's own sense
+        elif k == "step":
+            out[k] = _RIGHT_LEFT[v] if isinstance(v, str) else {**v, "side": _RIGHT_LEFT[v["side"]]}
+        elif k == "foot":
+            out[k] = {}
+            for side, f in v.items():
+                if isinstance(f, list):
+                    g = [-f[0], f[1]] + ([-f[2]] if len(f) > 2 else []) + f[3:]
+                else:
+                    g = {a: (-b if a in ("x", "dx", "yaw") else b) for a, b in f.items()}
+                out[k][_RIGHT_LEFT[side]] = g
+        elif k in SPINE_JOINTS:
+            out[k] = {a: (-b if a in ("side", "twist") else b) for a, b in v.items()}
+        elif k in ("bump", "window"):
+            out[k] = {
+                _swap(a): _mirror_scalar(_swap(a), b) if k == "bump" else b for a, b in v.items()
+            }
+        else:
+            out[_swap(k)] = _mirror_scalar(_swap(k), v)
+    return out
 
 
-@move
-def step_touch_clap() -> Choreo:
-    """Step-touch with arms opening on the step and a clap in front on every touch."""
-    c = Choreo("step_touch_clap", 120, "medium", "side step, touch and clap on the touch")
-    claps = {**clap(), "chest_fwd": 4.0}
-    openr = {**arms(elev=75, swing=15, twist=-30, elbow=30, wrist=0), "chest_fwd": -3.0}
-    for k in range(4):
-        s = 1.0 if k % 2 == 0 else -1.0  # +1: travel right
-        a, b = ("r", "l") if s > 0 else ("l", "r")
-        pose = c.pose
-        xa = pose[f"{a}_tx"] - s * 0.26
-        c.key(
-            **foot(a, xa, FOOT_Z),
-            x=xa + s * 0.13,
-            y=STAND_Y - 0.05,
-            roll=2.0 * s,
-            head_side=-3 * s,
-            **openr,
-            **merge(swing(a, 0.07), {"bump": {"y": 0.02}}),
-        )
-        last = k == 3
-        xb = xa + s * 0.2
-        c.key(
-            **foot(b, xb, FOOT_Z + (0.0 if last else 0.03), pitch=0.0 if last else 25.0),
-            x=xa + s * (0.1 if last else 0.05),
-            y=STAND_Y - 0.03,
-            roll=5.0 * s,
-            head_side=0,
-            head_fwd=6.0,
-            **claps,
-            **merge(swing(b, 0.05), {"bump": {"y": 0.015, "r_elev": 12, "l_elev": 12}}),
-        )
-    c.home()
-    return c
+def _flat(entry: dict, pose: dict[str, float]) -> dict[str, float]:
+    """The pose parameters an entry sets, sugar expanded (``r``, ``arms``, ``abd``, ``foot``...)."""
+    out: dict[str, float] = {}
+    for k, v in entry.items():
+        if k in ("r", "l"):
+            out.update({f"{k}_{a}": float(b) for a, b in v.items()})
+        elif k == "arms":
+            vals = _REST_ARMS if v == "rest" else v
+            out.update({f"{s}_{a}": float(b) for s in SIDES for a, b in vals.items()})
+        elif k in SPINE_JOINTS:
+            out.update({f"{k}_{a}": float(b) for a, b in v.items()})
+        elif k == "foot":
+            for side, f in v.items():
+                if isinstance(f, list):
+                    x, z, *rest = f
+                    yaw = rest[0] if rest else None
+                    out.update(foot(side, x, z, yaw, rest[1] if len(rest) > 1 else 0.0))
+                else:
+                    x = f.get("x", pose[f"{side}_tx"] + f.get("dx", 0.0))
+                    z = f.get("z", pose[f"{side}_tz"] + f.get("dz", 0.0))
+                    out.update(foot(side, x, z, f.get("yaw"), f.get("pitch", 0.0)))
+        elif k == "clap":
+            out.update(clap(**({} if v is True else v)))
+        elif k == "y":
+            out["y"] = STAND_Y + float(v)
+        elif k in ("dx", "dz"):
+            out[k[1]] = pose[k[1]] + float(v)
+        elif k in PARAMS:
+            out[k] = float(v)
+    return out
 
 
-@move
-def rock_step() -> Choreo:
-    """Rock forward onto the right foot and back, then back onto the left and forward."""
-    c = Choreo("rock_step", 104, "medium", "rock step forward and back, arms in opposition")
-    for rep in range(2):
-        c.key(  # step forward right, left arm forward
-            **foot("r", -FOOT_X + 0.02, FOOT_Z + 0.26),
-            z=0.15,
-            y=STAND_Y - 0.05,
-            pitch=6,
-            abd_twist=12,
-            chest_fwd=4,
-            r_elev=30,
-            r_swing=-50,
-            l_elev=40,
-            l_swing=85,
-            r_elbow=35,
-            l_elbow=70,
-            **merge(swing("r", 0.07), {"bump": {"y": 0.015}}),
-        )
-        c.key(  # back to place
-            **foot("r", -FOOT_X, FOOT_Z),
-            z=0.0,
-            y=STAND_Y - 0.02,
-            pitch=0,
-            abd_twist=0,
-            chest_fwd=0,
-            **arms(elev=18, swing=20, elbow=40),
-            **merge(swing("r", 0.06), {"bump": {"y": 0.015}}),
-        )
-        c.key(  # step back left, right arm forward
-            **foot("l", FOOT_X - 0.01, FOOT_Z - 0.25, pitch=12.0),
-            z=-0.13,
-            y=STAND_Y - 0.05,
-            pitch=-3,
-            abd_twist=12,
-            chest_fwd=-4,
-            l_elev=30,
-            l_swing=-50,
-            r_elev=40,
-            r_swing=85,
-            l_elbow=35,
-            r_elbow=70,
-            **merge(swing("l", 0.06), {"bump": {"y": 0.015}}),
-        )
-        last = rep == 1
-        c.key(
-            **foot("l", FOOT_X, FOOT_Z),
-            z=0.0,
-            y=STAND_Y - (0.0 if last else 0.02),
-            pitch=0,
-            abd_twist=0,
-            chest_fwd=0,
-            **arms(elev=10 if last else 18, swing=20, elbow=5 if last else 40),
-            **merge(swing("l", 0.06), {"bump": {"y": 0.015}}),
-        )
-    return c
+_CONTROL = {"step", "turn", "hop", "bump", "window", "beats"}
 
 
-@move
-def jazz_box() -> Choreo:
-    """Cross right over left, step back left, right to the side, left forward: a box."""
-    c = Choreo("jazz_box", 96, "medium", "jazz box: cross, back, side, forward")
-    for rep in range(2):
-        c.key(  # 1: right crosses in front of the left
-            **foot("r", 0.06, FOOT_Z + 0.2, yaw=10.0),
-            x=0.04,
-            z=0.09,
-            y=STAND_Y - 0.05,
-            yaw=14,
-            abd_twist=-10,
-            chest_fwd=5,
-            r_elev=35,
-            r_swing=70,
-            l_elev=40,
-            l_swing=0,
-            r_elbow=80,
-            l_elbow=50,
-            head_twist=-6,
-            **merge(swing("r", 0.07), {"bump": {"y": 0.02}}),
-        )
-        c.key(  # 2: left steps back
-            **foot("l", FOOT_X + 0.04, FOOT_Z - 0.18, yaw=20.0),
-            x=0.07,
-            z=-0.02,
-            y=STAND_Y - 0.04,
-            yaw=10,
-            abd_twist=-4,
-            chest_fwd=0,
-            head_twist=0,
-            r_elev=40,
-            r_swing=20,
-            l_elev=35,
-            l_swing=50,
-            r_elbow=50,
-            l_elbow=80,
-            **merge(swing("l", 0.06), {"bump": {"y": 0.02}}),
-        )
-        c.key(  # 3: right to the side, back into place
-            **foot("r", -FOOT_X - 0.04, FOOT_Z - 0.12),
-            x=-0.02,
-            z=-0.06,
-            y=STAND_Y - 0.05,
-            yaw=-4,
-            abd_twist=6,
-            r_elev=55,
-            r_swing=10,
-            l_elev=30,
-            l_swing=60,
-            r_elbow=40,
-            l_elbow=70,
-            **merge(swing("r", 0.07), {"bump": {"y": 0.02}}),
-        )
-        last = rep == 1
-        c.key(  # 4: left forward, together
-            **foot("l", FOOT_X, FOOT_Z),
-            **foot("r", -FOOT_X - 0.04, FOOT_Z - 0.12),
-            x=-0.02,
-            z=0.0 if last else -0.02,
-            y=STAND_Y - (0.0 if last else 0.03),
-            yaw=0,
-            abd_twist=0,
-            **(arms(elev=10, swing=20, elbow=5) if last else arms(elev=25, swing=45, elbow=70)),
-            **merge(swing("l", 0.06), {"bump": {"y": 0.02}}),
-        )
-        # the right foot is slightly back: bring it home in the first beat of the next box
-        if last:
-            c.key(**foot("r", -FOOT_X, FOOT_Z), x=0.0, z=0.0, y=STAND_Y, **merge(swing("r", 0.04)))
-    return c
-
-
-@move
-def grapevine() -> Choreo:
-    """Side, behind, side, touch (with a clap) to the right, and the same back to the left."""
-    c = Choreo("grapevine", 116, "medium", "grapevine right and left with a clap on the touch")
-    for d in (1.0, -1.0):  # +1: travel to the right (-x)
-        a, b = ("r", "l") if d > 0 else ("l", "r")
-        x0 = -FOOT_X if d > 0 else -0.50  # where the leading foot's journey starts
-        first, behind, second = x0 - d * 0.30, x0 - d * 0.36, x0 - d * 0.60
-        if d < 0:
-            second = FOOT_X
-        behind_yaw = (TURN_OUT + 12) * (1 if b == "l" else -1)
-        c.key(
-            **foot(a, first, FOOT_Z),
-            x=first + d * 0.12,
-            y=STAND_Y - 0.045,
-            yaw=-6 * d,
-            abd_twist=-6 * d,
-            head_twist=8 * d,
-            **arms(elev=60, swing=10, twist=-20, elbow=35, wrist=0),
-            **merge(swing(a, 0.07), {"bump": {"y": 0.02}}),
-        )
-        c.key(
-            **foot(b, behind, FOOT_Z - 0.17, yaw=behind_yaw),
-            x=first,
-            z=-0.05,
-            y=STAND_Y - 0.04,
-            yaw=-2 * d,
-            abd_twist=8 * d,
-            head_twist=0,
-            **arms(elev=45, swing=-10, twist=-20, elbow=50),
-            **merge(swing(b, 0.07), {"bump": {"y": 0.02}}),
-        )
-        c.key(
-            **foot(a, second, FOOT_Z),
-            x=second + d * 0.12,
-            z=0.0,
-            y=STAND_Y - 0.045,
-            yaw=-6 * d,
-            abd_twist=-6 * d,
-            head_twist=8 * d,
-            **arms(elev=70, swing=10, twist=-20, elbow=30),
-            **merge(swing(a, 0.07), {"bump": {"y": 0.02}}),
-        )
-        last = d < 0
-        c.key(
-            **foot(
-                b, second + d * 0.2, FOOT_Z + (0.0 if last else 0.03), pitch=0.0 if last else 25.0
-            ),
-            x=second + d * (0.1 if last else 0.05),
-            y=STAND_Y - 0.03,
-            yaw=0,
-            abd_twist=0,
-            head_twist=0,
-            head_fwd=6,
-            **clap(),
-            **merge(swing(b, 0.05), {"bump": {"y": 0.015, "r_elev": 15, "l_elev": 15}}),
-        )
-    c.home()
-    return c
-
-
-@move
-def shoulder_shimmy() -> Choreo:
-    """Shoulders alternate forward and back on each beat, knees pulsing, elbows bent."""
-    c = Choreo("shoulder_shimmy", 128, "medium", "shoulder shimmy with a knee pulse")
-    for k in range(7):
-        s = 1.0 if k % 2 == 0 else -1.0  # +1: right shoulder forward
-        c.key(
-            y=STAND_Y - 0.05,
-            chest_twist=10.0 * s,
-            abd_twist=6.0 * s,
-            chest_fwd=6,
-            abd_fwd=3,
-            head_twist=-8.0 * s,
-            neck_fwd=5,
-            r_collar_fwd=14 * s,
-            l_collar_fwd=-14 * s,
-            r_collar_up=4 + 4 * s,
-            l_collar_up=4 - 4 * s,
-            **arms(elev=35, swing=55, twist=-30, elbow=95),
-            r_wrist=10 * s,
-            l_wrist=-10 * s,
-            r_fpitch=0,
-            l_fpitch=0,
-            bump={
-                "y": 0.02 if k else 0.0,
-                "r_fpitch": 6.0 if k else 0.0,
-                "l_fpitch": 6.0 if k else 0.0,
-            },
-        )
-    c.home(bump={"y": 0.01})
-    return c
-
-
-@move
-def arm_pump() -> Choreo:
-    """Raise the roof: palms pushed up, to the right and to the left, bouncing."""
-    c = Choreo("arm_pump", 126, "high", "raise-the-roof pumps alternating sides, bouncing")
-    for k in range(7):
-        s = 1.0 if k % 2 == 0 else -1.0  # +1: push up to the right
-        c.key(
-            y=STAND_Y - 0.07,
-            x=-0.03 * s,
-            roll=-3 * s,
-            abd_side=6 * s,
-            chest_side=6 * s,
-            abd_twist=-10 * s,
-            head_side=-4 * s,
-            head_fwd=5,
-            r_elev=150 - 20 * s,
-            l_elev=150 + 20 * s,
-            r_swing=20,
-            l_swing=20,
-            **arms(twist=-90, elbow=50, wrist=-40),
-            r_collar_up=10,
-            l_collar_up=10,
-            bump={
-                "y": 0.05 if k else 0.0,
-                "r_elbow": 40,
-                "l_elbow": 40,
-                "r_elev": -25,
-                "l_elev": -25,
-            },
-        )
-    c.home(bump={"y": 0.015})
-    return c
-
-
-@move
-def disco_point() -> Choreo:
-    """Point up across the body, then down to the side, on alternate beats; hips pop."""
-    c = Choreo("disco_point", 120, "medium", "disco point up and down with a hip pop")
-    c.key(
-        **foot("l", 0.16, FOOT_Z),
-        x=0.03,
-        y=STAND_Y - 0.03,
-        **merge(swing("l", 0.04)),
-        **arm("l", elev=30, swing=60, elbow=110, twist=-40),
-    )
-    for k in range(6):
-        up = k % 2 == 0
-        c.key(
-            x=-0.05 if up else 0.04,
-            y=STAND_Y - (0.02 if up else 0.05),
-            roll=-5 if up else 4,
-            abd_side=5 if up else -4,
-            chest_side=3 if up else -2,
-            chest_twist=14 if up else -8,
-            head_twist=18 if up else -18,
-            head_fwd=-8 if up else 8,
-            r_elev=160 if up else 40,
-            r_swing=60 if up else 0,
-            r_elbow=10,
-            r_twist=0,
-            l_elev=30,
-            l_swing=60,
-            l_elbow=110,
-            l_twist=-40,
-            bump={"y": 0.015, "r_elbow": 30},
-        )
-    c.home(anchor="r")
-    return c
-
-
-def _turn_step(c: Choreo, lead: str, turn: float, **extra: object) -> None:
-    """One step of a turn: ``lead`` opens (or closes) to ``turn`` degrees more heading.
-
-    The feet take turns: the stepping foot is placed where the neutral stance puts it for
-    its new heading, around the root, and the root faces the mean of the two feet.
-    """
+def add_key(c: Choreo, entry: dict) -> None:
+    """One key pose of a move file onto ``c`` (see ``scripts/moves/README.md``)."""
+    unknown = sorted(
+        set(entry) - _CONTROL - set(PARAMS)
+        - {"r", "l", "arms", "foot", "clap", "dx", "dz", *SPINE_JOINTS}
+    )  # fmt: skip
+    if unknown:
+        raise ValueError(f"{c.move}: unknown key(s) {unknown} in a key pose")
     pose = c.pose
-    other = "l" if lead == "r" else "r"
-    out = TURN_OUT if lead == "l" else -TURN_OUT
-    head = pose[f"{lead}_fyaw"] - out + turn
-    off = FOOT_X if lead == "l" else -FOOT_X
-    rad = np.radians(head)
-    feet = foot(
-        lead,
-        pose["x"] + off * np.cos(rad) + FOOT_Z * np.sin(rad),
-        pose["z"] - off * np.sin(rad) + FOOT_Z * np.cos(rad),
-        yaw=head + out,
+    changes = _flat(entry, pose)
+    bump = dict(entry.get("bump", {}))
+    window = {k: tuple(v) for k, v in entry.get("window", {}).items()}
+    hop = entry.get("hop")
+    step = entry.get("step")
+    if isinstance(step, str):
+        step = {"side": step}
+    turn = float(entry.get("turn", 0.0))
+    if step:
+        side = step["side"]
+        s = swing(side, step.get("lift", 0.06), step.get("pitch", 14.0), step.get("delay", 0.18))
+        bump = {**s["bump"], "y": 0.015, **bump}
+        window = {**s["window"], **window}
+        if turn:
+            changes.update(_turned_step(pose, side, turn))
+    if hop:
+        bump = {"hop": float(hop), "r_fpitch": 25.0, "l_fpitch": 25.0, **bump}
+        fly = ["r_tx", "l_tx", "r_tz", "l_tz", "r_fyaw", "l_fyaw"] + (["yaw"] if turn else [])
+        window = {**{p: AIR for p in fly}, "r_fpitch": FLIGHT, "l_fpitch": FLIGHT, **window}
+        if turn:
+            heading = pose["yaw"] + turn
+            changes["yaw"] = heading
+            for side in SIDES:
+                changes.update(_stance_foot(pose["x"], pose["z"], side, heading))
+    beat = c.keys[-1].beat + float(entry.get("beats", c.beats_per_key))
+    c.key(beat, bump=bump, window=window, **changes)
+
+
+def _stance_foot(x: float, z: float, side: str, heading: float) -> dict[str, float]:
+    """``side``'s toe where the neutral stance puts it for a body at (x, z) facing ``heading``."""
+    out = TURN_OUT if side == "l" else -TURN_OUT
+    off = FOOT_X if side == "l" else -FOOT_X
+    rad = np.radians(heading)
+    return foot(
+        side,
+        x + off * np.cos(rad) + FOOT_Z * np.sin(rad),
+        z - off * np.sin(rad) + FOOT_Z * np.cos(rad),
+        yaw=heading + out,
     )
+
+
+def _turned_step(pose: dict[str, float], side: str, turn: float) -> dict[str, float]:
+    """A turning step: ``side`` opens (or closes) ``turn`` degrees more, placed in the
+    neutral stance around the root, and the root faces between the two feet."""
+    other = _RIGHT_LEFT[side]
+    out = TURN_OUT if side == "l" else -TURN_OUT
+    head = pose[f"{side}_fyaw"] - out + turn
     other_head = pose[f"{other}_fyaw"] + (TURN_OUT if other == "r" else -TURN_OUT)
-    step = merge(swing(lead, 0.05, delay=0.15), {"bump": {"y": 0.015}})
-    extra_bump = extra.pop("bump", {})
-    step["bump"].update(extra_bump)  # type: ignore[arg-type]
-    c.key(**feet, yaw=(head + other_head) / 2.0, **step, **extra)  # type: ignore[arg-type]
+    return {**_stance_foot(pose["x"], pose["z"], side, head), "yaw": (head + other_head) / 2.0}
 
 
-@move
-def step_turn() -> Choreo:
-    """A full turn to the left in eight steps (the feet open and close), arms out."""
-    c = Choreo("step_turn", 108, "medium", "full turn to the left in 8 steps, arms open")
-    for k in range(8):
-        last = k == 7
-        _turn_step(
-            c,
-            "l" if k % 2 == 0 else "r",
-            90.0,
-            y=STAND_Y - (0.0 if last else 0.04),
-            head_twist=0 if last else 12,
-            abd_twist=0 if last else -6,
-            **(
-                arms(elev=10, swing=20, elbow=5, twist=0)
-                if last
-                else arms(elev=72 + 6 * (k % 2), swing=25, twist=-20, elbow=30)
-            ),
-        )
-    return c
+def _merge(base: dict, change: dict) -> dict:
+    """``base`` with ``change``: sub-tables (``r``, ``abd``, ``foot``...) merged one level,
+    ``bump`` and ``window`` replaced whole."""
+    out = dict(base)
+    for k, v in change.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict) and k not in ("bump", "window"):
+            out[k] = {**out[k], **v}
+        else:
+            out[k] = v
+    return out
 
 
-@move
-def jumping_jacks() -> Choreo:
-    """Jump feet apart with arms overhead, jump back together with arms down."""
-    c = Choreo("jumping_jacks", 132, "high", "jumping jacks: a jump on every beat")
-    crouch = STAND_Y - 0.08
-    c.key(y=crouch, **arms(elev=15, swing=-10, elbow=30), abd_fwd=8, chest_fwd=4)
-    fly = {p: AIR for p in ("r_tx", "l_tx", "r_fyaw", "l_fyaw")}
-    fly.update({p: FLIGHT for p in ("r_fpitch", "l_fpitch")})
-    for k in range(6):
-        out = k % 2 == 0
-        w = 0.27 if out else FOOT_X
-        c.key(
-            **foot("r", -w, FOOT_Z, yaw=-(TURN_OUT + (12 if out else 0))),
-            **foot("l", w, FOOT_Z, yaw=TURN_OUT + (12 if out else 0)),
-            y=crouch - (0.02 if out else 0.0),
-            **(arms(elev=160, swing=10, elbow=20) if out else arms(elev=15, swing=-10, elbow=30)),
-            abd_fwd=4 if out else 8,
-            head_fwd=-4 if out else 4,
-            bump={"hop": 0.10, "r_fpitch": 25, "l_fpitch": 25},
-            window=fly,
-        )
-    c.home()
-    return c
+def section(d: dict, name: str, where: str = "") -> list[dict]:
+    """The key poses of section ``name``: a list of tables, or a variation of another
+    section (``like = "A"``) with ``set`` = one change per key (missing: unchanged)."""
+    s = d.get(name)
+    if isinstance(s, list):
+        return s
+    if isinstance(s, dict) and "like" in s:
+        base = section(d, s["like"], where)
+        changes = list(s.get("set", []))
+        if len(changes) > len(base):
+            raise ValueError(f"{where}: section {name!r} changes more keys than {s['like']!r} has")
+        changes += [{}] * (len(base) - len(changes))
+        return [_merge(b, c) for b, c in zip(base, changes, strict=True)]
+    raise ValueError(f"{where}: the phrase names {name!r}, which is not a section")
 
 
-@move
-def jump_turn() -> Choreo:
-    """Four quarter-turn jumps to the right: a full turn in the air, landing on each beat."""
-    c = Choreo("jump_turn", 112, "high", "four quarter-turn jumps to the right")
-    crouch = STAND_Y - 0.09
-    c.key(y=crouch, **arms(elev=30, swing=40, elbow=90, twist=-20), abd_fwd=10)
-    fly = {p: AIR for p in ("yaw", "r_tx", "l_tx", "r_tz", "l_tz", "r_fyaw", "l_fyaw")}
-    fly.update({p: FLIGHT for p in ("r_fpitch", "l_fpitch")})
-    for k in range(4):
-        yaw = -90.0 * (k + 1)
-        rad = np.radians(yaw)
-        feet = {}
-        for side, off in (("r", -FOOT_X), ("l", FOOT_X)):
-            feet.update(
-                foot(
-                    side,
-                    off * np.cos(rad) + FOOT_Z * np.sin(rad),
-                    -off * np.sin(rad) + FOOT_Z * np.cos(rad),
-                    yaw=yaw + (TURN_OUT if side == "l" else -TURN_OUT),
-                )
-            )
-        c.key(
-            **feet,
-            yaw=yaw,
-            y=crouch,
-            **arms(elev=30 + 15 * (k % 2), swing=40, elbow=90, twist=-20),
-            abd_fwd=10,
-            head_twist=-10 if k % 2 else -5,
-            bump={"hop": 0.10, "r_elev": 60, "l_elev": 60, "r_fpitch": 25, "l_fpitch": 25},
-            window=fly,
-        )
-    c.home(head_twist=0.0)
-    return c
+def load_move(path: Path) -> Choreo:
+    """A :class:`Choreo` from one move file: its ``phrase`` of sections, each a list of key
+    poses (``"~A"`` is section ``A`` mirrored), then home to the neutral stance."""
+    import tomllib
 
-
-@move
-def knee_lift() -> Choreo:
-    """Alternating knee lifts, elbows pulled down to meet them."""
-    c = Choreo("knee_lift", 136, "high", "alternating knee lifts with elbow pulls")
-    for k in range(4):
-        a, b = ("r", "l") if k % 2 == 0 else ("l", "r")
-        sx = -1.0 if a == "r" else 1.0
-        c.key(  # knee up, standing on the other leg
-            **{f"{a}_tx": sx * 0.06, f"{a}_tz": 0.30, f"{a}_ty": 0.24, f"{a}_fpitch": 35},
-            x=-sx * 0.07,
-            y=STAND_Y - 0.01,
-            roll=3 * sx,
-            abd_fwd=10,
-            chest_fwd=8,
-            abd_twist=12 * sx,
-            head_fwd=4,
-            **arm(a, elev=50, swing=-40, elbow=120, twist=-30),
-            **arm(b, elev=60, swing=70, elbow=110, twist=-40),
-            window={f"{a}_tx": (0.25, 1.0), f"{a}_tz": (0.25, 1.0)},
-        )
-        c.key(  # down again, both feet, knees bent
-            **foot(a, sx * FOOT_X, FOOT_Z),
-            x=0.0,
-            y=STAND_Y - 0.06,
-            roll=0,
-            abd_fwd=3,
-            window={f"{a}_tx": (0.0, 0.75), f"{a}_tz": (0.0, 0.75)},
-            chest_fwd=2,
-            abd_twist=0,
-            head_fwd=0,
-            **arms(elev=25, swing=0, elbow=60, twist=0),
-        )
-    c.home(bump={"y": 0.01})
-    return c
-
-
-@move
-def march() -> Choreo:
-    """Marching on the spot, knees high, arms swinging in opposition."""
-    c = Choreo("march", 140, "high", "march on the spot with strong arm swings")
-    for k in range(7):
-        a = "r" if k % 2 == 0 else "l"
-        o = "l" if a == "r" else "r"
-        sx = -1.0 if a == "r" else 1.0
-        last = k == 6
-        c.key(
-            x=0.0 if last else -sx * 0.03,
-            y=STAND_Y - 0.05 * (not last),
-            abd_twist=0 if last else 8 * sx,
-            head_fwd=0 if last else 4,
-            **(
-                arms(elev=10, swing=20, elbow=5)
-                if last
-                else {**arm(a, elev=35, swing=-60, elbow=40), **arm(o, elev=55, swing=85, elbow=95)}
-            ),
-            **merge(swing(a, 0.14, pitch=30, delay=0.1), {"bump": {"y": 0.02}}),
-        )
-    c.home()
-    return c
-
-
-@move
-def half_turn_clap() -> Choreo:
-    """Half a turn to the left in four steps and a clap; half a turn back and a clap."""
-    c = Choreo("half_turn_clap", 110, "medium", "half turns left and right, clap at each end")
-    for d in (1.0, -1.0):  # +1: turn to the left
-        lead, trail = ("l", "r") if d > 0 else ("r", "l")
-        for k in range(4):
-            end = k == 3
-            _turn_step(
-                c,
-                lead if k % 2 == 0 else trail,
-                90.0 * d,
-                y=STAND_Y - 0.04,
-                head_twist=0 if end else 12 * d,
-                head_fwd=6 if end else 0,
-                **(
-                    clap(50.0, 0.2)
-                    if end
-                    else arms(elev=60, swing=30, twist=-20, elbow=40, wrist=0)
-                ),
-            )
-    c.home()
-    return c
-
-
-@move
-def side_sway_arms() -> Choreo:
-    """Slow step-together to the right and to the left, arms swinging across the body."""
+    try:
+        d = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as err:
+        raise ValueError(f"{path.name}: {err}") from None
     c = Choreo(
-        "side_sway_arms",
-        92,
-        "low",
-        "slow step-together side to side, arms swinging",
-        beats_per_key=2,
-    )
-    wide = 0.22
-    plan = [  # (stepping foot, toe x, root x, +1 when the weight goes right)
-        ("r", -FOOT_X - wide, -0.12, 1.0),
-        ("l", -FOOT_X - wide + 0.2, -0.2, 1.0),
-        ("l", FOOT_X, -0.02, -1.0),
-        ("r", -FOOT_X, 0.0, -1.0),
-    ]
-    for k, (a, x_toe, x_root, s) in enumerate(plan):
-        together = k % 2 == 1
-        c.key(
-            **foot(a, x_toe, FOOT_Z),
-            x=x_root,
-            y=STAND_Y - (0.015 if together else 0.045),
-            roll=(1.5 if together else 3.0) * -s,
-            abd_side=2 * s,
-            head_side=-3 * s,
-            abd_twist=-10 * s if not together else 4 * s,
-            head_twist=6 * s,
-            chest_twist=-4 * s if not together else 2 * s,
-            **arm(
-                "r" if s > 0 else "l",
-                elev=55 if not together else 25,
-                swing=-10,
-                elbow=35,
-                twist=-10,
-            ),
-            **arm(
-                "l" if s > 0 else "r",
-                elev=50 if not together else 30,
-                swing=95,
-                elbow=60,
-                twist=-25,
-            ),
-            **merge(swing(a, 0.05), {"bump": {"y": 0.015}}),
-        )
-    c.home()
+        d["move"], float(d["bpm"]), d["intensity"], d["description"],
+        beats_per_key=int(d.get("beats_per_key", 1)), groove=float(d.get("groove", 1.0)),
+    )  # fmt: skip
+    for name in " ".join(d["phrase"]).split():
+        for entry in section(d, name.lstrip("~"), path.name):
+            add_key(c, mirror_key(entry) if name.startswith("~") else entry)
+    home = d.get("home", {})
+    if home is not False:
+        home = dict(home)
+        c.home(home.pop("anchor", ""), **home)
     return c
+
+
+def move_files(folder: Path = MOVES_DIR) -> list[Path]:
+    """Every move file of ``folder``, in name order."""
+    files = sorted(folder.glob("*.toml"))
+    if not files:
+        raise ValueError(f"no move files (*.toml) in {folder}")
+    return files
 
 
 # ------------------------------------------------------------------ checks
@@ -1488,7 +948,7 @@ def check(b: Built) -> dict[str, float]:
     frames = b.key_times_s * m.fps - 0.5
     hits = 0
     for f in frames:
-        lo, hi = max(0, int(np.floor(f)) - 2), min(len(w), int(np.ceil(f)) + 3)
+        lo, hi = max(0, int(np.floor(f)) - 3), min(len(w), int(np.ceil(f)) + 4)
         g = lo + int(np.argmin(w[lo:hi]))
         if (g == 0 or w[g] <= w[g - 1]) and (g == len(w) - 1 or w[g] <= w[g + 1]):
             hits += 1
@@ -1522,7 +982,7 @@ LIMITS = {
     "knee_min": (5.0, 140.0),  # [deg]: never straight ...
     "knee_max": (5.0, 140.0),  # ... nor folded beyond human range
     "elbow_max": (0.0, 150.0),  # [deg]
-    "key_hits": (1.0, 1.0),  # share of key times with a joint-speed minimum within 2 frames
+    "key_hits": (1.0, 1.0),  # share of key times with a joint-speed minimum within 3 frames (50 ms)
 }
 """What :func:`write_library` accepts of :func:`check`'s facts (the tests ask less)."""
 
@@ -1540,10 +1000,12 @@ def problems(facts: dict[str, float]) -> list[str]:
 
 README = """# Default motion library
 
-These BVH clips are the dance moves the dancer draws from by default. They are
-**generated by `scripts/make_motions.py`** (procedural key-pose animation written for this
-project; no motion capture is read or copied) and committed so a fresh checkout runs the
-demo without regenerating them. Licence: the project's (MIT, see `pyproject.toml`).
+These clips (gzip-compressed BVH, which every command reads as it is) are the procedural
+dance moves the dancer draws from by default, beside the CMU salsa takes in `cmu_salsa/`.
+They are **generated by `scripts/make_motions.py`** from the move files in `scripts/moves/`
+(key poses per beat, one TOML file per move; procedural animation written for this project,
+no motion capture is read or copied) and committed so a fresh checkout runs the demo
+without regenerating them. Licence: the project's (MIT, see `pyproject.toml`).
 
 Regenerate (deterministic; the tests in `tests/test_default_motions.py` check the result):
 
@@ -1551,9 +1013,11 @@ Regenerate (deterministic; the tests in `tests/test_default_motions.py` check th
 
 Skeleton: the CMU salsa body model without fingers and eyes (21 joints, `hip` root with
 `Xposition Yposition Zposition Zrotation Yrotation Xrotation`, joints `Zrotation Xrotation
-Yrotation`), y up, metres, facing +z, {fps} fps. Every joint eases in and out of a key pose
-on each beat (or every two beats for slow moves), so the body stops on the beats; the legs
-are solved by IK so planted feet do not slide; frame 0 stands on the floor (y = 0).
+Yrotation`), y up, metres, facing +z, {fps} fps. Each clip is a phrase of 16 beats (a move
+and its variations, right and left) and a step home. The body slows into a key pose on each
+beat (or every two beats for slow moves) without every joint stopping: the upper body flows
+through its keys, the arms and head follow a little late, the chest circles with the groove;
+the legs are solved by IK so planted feet do not slide; frame 0 stands on the floor (y = 0).
 
 `index.json` lists per clip: `file`, `move`, `bpm`, `beats_s` (the key-pose times),
 `beats_per_key`, `duration_s`, `n_frames`, `intensity` (low / medium / high) and a
@@ -1570,11 +1034,13 @@ def write_library(out: Path, fps: float, seed: int, *, quiet: bool = False) -> l
     from offline.motion.bvh import write_bvh
 
     out.mkdir(parents=True, exist_ok=True)
-    for old in out.glob("*_*bpm.bvh"):  # tempo variants of an earlier run
-        old.unlink()
+    files = move_files()
+    for path in files:  # every clip of these moves from an earlier run, plain or compressed
+        for old in (*out.glob(f"{path.stem}.bvh*"), *out.glob(f"{path.stem}_*bpm.bvh*")):
+            old.unlink()
     entries = []
-    for k, (fn, factor) in enumerate((fn, f) for fn in MOVES for f in TEMPO_FACTORS):
-        ch = fn()
+    for k, (path, factor) in enumerate((p, f) for p in files for f in TEMPO_FACTORS):
+        ch = load_move(path)
         base_bpm = ch.bpm
         ch.bpm = float(round(base_bpm * factor))
         built = build(ch, fps, np.random.default_rng([seed, k]))
@@ -1583,7 +1049,13 @@ def write_library(out: Path, fps: float, seed: int, *, quiet: bool = False) -> l
         if bad:
             raise ValueError(f"{ch.move} at {ch.bpm:g} BPM: " + "; ".join(bad))
         name = f"{ch.move}.bvh" if factor == 1.0 else f"{ch.move}_{ch.bpm:.0f}bpm.bvh"
-        write_bvh(built.motion, out / name, on_floor=True, precision=PRECISION)
+        # gzip-compressed (read transparently; a third of the size), with no time stamp
+        # so that regenerating gives the same bytes
+        plain = out / name
+        write_bvh(built.motion, plain, on_floor=True, precision=PRECISION)
+        name += ".gz"
+        (out / name).write_bytes(gzip.compress(plain.read_bytes(), 9, mtime=0))
+        plain.unlink()
         entries.append(
             {
                 "file": name,

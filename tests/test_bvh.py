@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import shutil
 import subprocess
@@ -299,6 +300,25 @@ def test_bad_paths(tmp_path: Path) -> None:
         assert "\n" not in str(err.value)
 
 
+def test_gzip_compressed_bvh_reads_the_same(tmp_path: Path) -> None:
+    plain = read_bvh(DATA / "turn.bvh")
+    packed = tmp_path / "turn.bvh.gz"
+    packed.write_bytes(gzip.compress(TURN.encode()))
+    assert_same_motion(read_bvh(packed), plain)
+    # whatever the name: the content says it is gzip
+    (tmp_path / "named_plain.bvh").write_bytes(packed.read_bytes())
+    assert_same_motion(read_bvh(tmp_path / "named_plain.bvh"), plain)
+
+
+def test_damaged_gzip_is_one_line_motion_error(tmp_path: Path) -> None:
+    packed = gzip.compress(TURN.encode())
+    for name, data in (("cut.bvh.gz", packed[: len(packed) // 2]), ("bad.bvh.gz", packed[:10])):
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(MotionError, match="damaged gzip file") as err:
+            read_bvh(tmp_path / name)
+        assert name in str(err.value) and "\n" not in str(err.value)
+
+
 def test_every_truncation_is_a_motion_error_or_a_motion() -> None:
     """Cut the file anywhere: never a ValueError, IndexError or other crash."""
     text = (DATA / "six_channels.bvh").read_text()
@@ -524,7 +544,7 @@ def test_blender_imports_our_file_upright_on_the_floor_in_metres(tmp_path: Path)
         np.testing.assert_allclose(theirs, expected, atol=1e-4)
 
 
-DEFAULT_CLIPS = sorted((HERE.parent / "assets" / "motions").glob("*.bvh"))
+DEFAULT_CLIPS = sorted((HERE.parent / "assets" / "motions").glob("*.bvh*"))
 
 
 @pytest.mark.parametrize("path", DEFAULT_CLIPS, ids=[p.stem for p in DEFAULT_CLIPS])

@@ -32,7 +32,7 @@ def clips() -> dict[str, Motion]:
 def test_all_fourteen_takes_on_the_procedural_skeleton(clips: dict[str, Motion]) -> None:
     names = {f"{s}_{t:02d}.bvh" for s in (60, 61) for t in range(1, 8)}
     assert set(clips) == names
-    like = read_bvh(MOTIONS / "step_touch.bvh").skeleton
+    like = read_bvh(MOTIONS / "step_touch.bvh.gz").skeleton
     for name, m in clips.items():
         assert m.skeleton.same_as(like), name
         assert m.fps == pytest.approx(60.0), name

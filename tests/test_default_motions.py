@@ -10,6 +10,8 @@ smooth joints, and a body that stops on every key-pose time listed in the index
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +22,10 @@ from scipy.spatial.transform import Rotation
 from offline.motion.bvh import read_bvh
 from offline.motion.skeleton import Motion
 
-MOTIONS = Path(__file__).resolve().parents[1] / "assets" / "motions"
+ROOT = Path(__file__).resolve().parents[1]
+MOTIONS = ROOT / "assets" / "motions"
+MOVES = ROOT / "scripts" / "moves"
+GENERATOR = ROOT / "scripts" / "make_motions.py"
 
 JOINTS = (
     "hip", "abdomen", "chest", "neck", "head",
@@ -45,7 +50,10 @@ ACCEL_P95_MAX = 150.0
 ACCEL_MAX = 5.77 * (np.pi / 2) / 0.15**2
 
 KEYPOSE_TOLERANCE_S = 0.05
-"""A key-pose (a local minimum of the joint speed) must lie this close to its beat."""
+"""A key-pose (a local minimum of the joint speed) must lie this close to its beat ..."""
+KEYPOSE_TOLERANCE_KEYS = 0.04
+"""... or this share of the time between keys, if more: a slow move's valley of speed is
+broad, and the arms' follow-through (40 ms at most) moves its lowest point a little."""
 KEYPOSE_DEPTH = 0.6
 """... and a clear slowing: at most this fraction of the fastest speed half a key away (an
 accent is a local minimum of weight effort, Eq. 3-4, not a dead stop: the upper body and
@@ -111,7 +119,9 @@ def test_library_is_big_and_varied(index: dict, library: list[Clip]) -> None:
     total = sum(c.motion.duration_s for c in library)
     assert total >= 60.0, f"{total:.1f} s of motion"
     for c in library:
-        assert 2.4 - 1e-6 <= c.motion.duration_s <= 9.5, c.name
+        # a phrase of 16 beats (8 or 16 keys) and the step home
+        beats = c.motion.duration_s * c.entry["bpm"] / 60.0
+        assert 15.9 <= beats <= 18.1, f"{c.name}: {beats:.1f} beats"
         assert c.motion.fps == pytest.approx(60.0)
         assert c.motion.duration_s == pytest.approx(c.entry["duration_s"], abs=1e-3), c.name
         assert 65 <= c.entry["bpm"] <= 180, c.name
@@ -121,10 +131,54 @@ def test_library_is_big_and_varied(index: dict, library: list[Clip]) -> None:
     for move in moves:
         bpms = sorted(c.entry["bpm"] for c in library if c.entry["move"] == move)
         assert len(bpms) == 3 and bpms[2] / bpms[0] == pytest.approx(1.25 / 0.8, rel=0.03), move
-    on_disk = {p.name for p in MOTIONS.glob("*.bvh")}
+    on_disk = {p.name for p in MOTIONS.glob("*.bvh*")}
     assert on_disk == {c.name for c in library}, "index.json and the BVH files disagree"
     size = sum(p.stat().st_size for p in MOTIONS.iterdir() if p.is_file())
     assert size < 8_000_000, f"the procedural moves take {size / 1e6:.2f} MB"
+
+
+def test_every_move_file_is_in_the_library(index: dict) -> None:
+    files = {p.stem for p in MOVES.glob("*.toml")}
+    assert files, f"no move files in {MOVES}"
+    assert {e["move"] for e in index["clips"]} == files
+
+
+def test_regenerating_the_library_gives_the_same_files(index: dict, tmp_path: Path) -> None:
+    """The committed clips are what the move files and the engine make (deterministic)."""
+    out = tmp_path / "motions"
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(GENERATOR),
+            "--out",
+            str(out),
+            "--quiet",
+            "--seed",
+            str(index["seed"]),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr
+    for e in index["clips"]:
+        assert (out / e["file"]).read_bytes() == (MOTIONS / e["file"]).read_bytes(), e["file"]
+    assert (out / "index.json").read_text() == (MOTIONS / "index.json").read_text()
+
+
+def test_phrases_vary_their_key_poses(library: list[Clip]) -> None:
+    """A phrase, not a loop: the arms' key poses take at least four different shapes."""
+    for c in library:
+        frames = np.round(np.asarray(c.entry["beats_s"]) * c.motion.fps).astype(int)
+        frames = frames[(frames > 0) & (frames < c.motion.n_frames - 1)]
+        hands = np.concatenate(
+            [c.ends[n][frames] - c.joint("hip")[frames] for n in ("rHand", "lHand")], axis=1
+        )  # (keys, 6): both finger tips from the root [m]
+        shapes: list[np.ndarray] = []
+        for h in hands:
+            if all(np.linalg.norm(h - o) > 0.10 for o in shapes):
+                shapes.append(h)
+        assert len(shapes) >= 4, f"{c.name}: {len(shapes)} different key poses"
 
 
 def test_skeleton_is_the_cmu_body_model(library: list[Clip]) -> None:
@@ -258,13 +312,14 @@ def test_the_body_slows_into_every_key_pose(library: list[Clip]) -> None:
         w = joint_speed(m)
         t_w = (np.arange(w.size) + 0.5) / m.fps  # W[i] lies between frames i and i + 1
         half = 30.0 / c.entry["bpm"] * c.entry["beats_per_key"]
+        tol = max(KEYPOSE_TOLERANCE_S, KEYPOSE_TOLERANCE_KEYS * 2.0 * half)
         for b in c.entry["beats_s"]:
-            near = np.flatnonzero(np.abs(t_w - b) <= KEYPOSE_TOLERANCE_S + 0.5 / m.fps)
+            near = np.flatnonzero(np.abs(t_w - b) <= tol + 0.5 / m.fps)
             minima = [
                 i for i in near
                 if (i == 0 or w[i] <= w[i - 1]) and (i == w.size - 1 or w[i] <= w[i + 1])
             ]  # fmt: skip
-            assert minima, f"{c.name}: no joint-speed minimum within 50 ms of {b:.3f} s"
+            assert minima, f"{c.name}: no joint-speed minimum within {tol:.3f} s of {b:.3f} s"
             around = w[np.abs(t_w - b) <= half]
             best = min(w[i] for i in minima)
             assert best <= KEYPOSE_DEPTH * around.max(), (

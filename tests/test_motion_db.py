@@ -235,5 +235,6 @@ def test_move_name_joins_the_tempo_variants_of_a_move() -> None:
 
     assert move_name("march_175bpm.bvh") == move_name("march.bvh") == "march.bvh"
     assert move_name("step_touch_clap_96bpm.bvh") == "step_touch_clap.bvh"
+    assert move_name("march_112bpm.bvh.gz") == move_name("march.bvh.gz") == "march.bvh.gz"
     assert move_name("cmu_salsa/60_01.bvh") == "cmu_salsa/60_01.bvh"
     assert move_name("bpm_test.bvh") == "bpm_test.bvh"  # no number: not a variant

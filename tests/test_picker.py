@@ -110,7 +110,7 @@ def test_tempo_jump_and_silence_never_stall(library: tuple) -> None:
 def test_planned_motion_is_continuous(library: tuple) -> None:
     picker = _picker(library)
     beats = 0.5 + 0.5 * np.arange(40)
-    _run(picker, beats)
+    moves = _run(picker, beats)
     fps = 60.0
     t = np.arange(round(2.0 * fps), round(18.0 * fps)) / fps
     motion = picker.sample_motion(t, fps)
@@ -123,8 +123,21 @@ def test_planned_motion_is_continuous(library: tuple) -> None:
     ang = 2 * np.degrees(np.arccos(dots))  # (T-1, J)
     per_frame = ang.max(axis=1)
     # measured: max 9.4 deg, median 1.6 deg with the procedural moves alone; with the salsa
-    # (faster hands and feet) max 17, median 6.8; without the blend a jump pops by 65 deg
-    assert per_frame.max() < 4 * np.median(per_frame) + 5.0
+    # (faster hands and feet) max 17, median 6.8; without the blend a jump pops by 65 deg.
+    # A salsa take's own quickest frames (an arm flung out, 25 deg in a frame) may exceed
+    # that: they are no seam, so the bound is also the fastest the clips played turn alone
+    db = library[0]
+    own = 0.0
+    for m in moves:
+        if m.end_s < t[0] or m.start_s > t[-1]:
+            continue
+        src = db.clips[m.clip].motion
+        f0, f1 = int(m.c0_s * src.fps), int(np.ceil(m.c1_s * src.fps)) + 1
+        q_src = src.rotations[f0:f1]
+        d = np.abs(np.sum(q_src[1:] * q_src[:-1], axis=-1)).clip(0, 1)
+        step_deg = 2 * np.degrees(np.arccos(d)).max(initial=0.0)  # per source frame
+        own = max(own, step_deg * src.fps / fps * m.stretch)  # per frame drawn
+    assert per_frame.max() < max(4 * np.median(per_frame) + 5.0, own + 2.0)
 
 
 def _clip_runs(moves: list) -> tuple[float, int]:

@@ -31,15 +31,16 @@ CACHE_ENV = "DANCE_CACHE_DIR"
 """Environment variable naming the cache folder (default: the XDG cache folder)."""
 
 
-_TEMPO_SUFFIX = re.compile(r"_\d+(?:\.\d+)?bpm(?=\.[A-Za-z]+$|$)")
+_TEMPO_SUFFIX = re.compile(r"_\d+(?:\.\d+)?bpm(?=(?:\.[A-Za-z]+)+$|$)")
 
 
 def move_name(clip_name: str) -> str:
     """The move a clip shows: its name less a tempo-variant suffix ``_<BPM>bpm``.
 
     ``scripts/make_motions.py`` writes every procedural move at several tempi
-    (``march.bvh``, ``march_112bpm.bvh``, ``march_175bpm.bvh``): one move, three clips. The
-    variety rules (``offline.synthesis.synthesize``, ``realtime_dance.picker``) count moves.
+    (``march.bvh.gz``, ``march_112bpm.bvh.gz``, ``march_175bpm.bvh.gz``): one move, three
+    clips. The variety rules (``offline.synthesis.synthesize``, ``realtime_dance.picker``)
+    count moves.
     """
     return _TEMPO_SUFFIX.sub("", clip_name)
 
@@ -171,11 +172,12 @@ class MotionDatabase:
         return db
 
     def clip(self, name: str) -> ClipAnalysis:
-        """The clip called ``name`` (relative path, or a unique file stem)."""
+        """The clip called ``name`` (relative path, or a unique file stem: ``sway`` for
+        ``sway.bvh`` or ``sway.bvh.gz``)."""
         for c in self.clips:
             if c.name == name:
                 return c
-        stems = [c for c in self.clips if Path(c.name).stem == Path(name).stem]
+        stems = [c for c in self.clips if _stem(c.name) == _stem(name)]
         if len(stems) == 1:
             return stems[0]
         raise MotionError(
@@ -229,6 +231,8 @@ def _find_clips(root: Path) -> tuple[list[tuple[str, Path, Path | None]], list[t
     for path in sorted(p for p in root.rglob("*") if p.is_file() and not _hidden(p, root)):
         rel = path.relative_to(root).as_posix()
         suffix = path.suffix.lower()
+        if path.name.lower().endswith(".bvh.gz"):
+            suffix = ".bvh"
         if suffix == ".bvh":
             jobs.append((rel, path, None))
         elif suffix == ".amc":
@@ -238,6 +242,14 @@ def _find_clips(root: Path) -> tuple[list[tuple[str, Path, Path | None]], list[t
             else:
                 jobs.append((rel, path, asf))
     return jobs, skipped
+
+
+def _stem(name: str) -> str:
+    """A clip's file name without its folder and extension (``.bvh``, ``.bvh.gz``, ``.amc``)."""
+    base = Path(name).name
+    if base.lower().endswith(".gz"):
+        base = base[: -len(".gz")]
+    return Path(base).stem
 
 
 def _hidden(path: Path, root: Path) -> bool:

@@ -39,7 +39,8 @@ MAX_SLOT_BEATS: int = 8
 """Longest slot [beats]; segments are cut into the fewest slots of at most this many."""
 KEEP_PER_SLOT: int = 15
 """Candidates kept per slot (best rhythm scores), at most :data:`KEEP_PER_CLIP` per move
-(the tempo variants of a move together, :func:`offline.motion.database.move_name`)."""
+(the tempo variants of a move together, :func:`offline.motion.database.move_name`),
+each move's best first."""
 KEEP_PER_CLIP: int = 6
 MIN_SCORE: float = 0.5
 """Candidates below this rhythm score are dropped (the "thresholding" of §6.1), unless a
@@ -282,21 +283,30 @@ def find_candidates(
             )
     found.sort(key=lambda c: (-c.score, abs(c.stretch - 1.0), c.half_time, c.clip, c.start_s))
     chosen: list[Candidate] = []
-    per_move: dict[str, int] = {}
     seen: set[tuple[int, int, int, int]] = set()
     moves = {c.clip: move_name(clips[c.clip].name) for c in found}
+    # each move's candidates, best first; then taken in rounds, every move's best before
+    # any move's second, so that a slot offers as many moves as it can (with long clips
+    # one move has many perfect anchors, and four moves filled every slot: the variety
+    # rules of offline.synthesis.synthesize then had nothing to switch to)
+    by_move: dict[str, list[Candidate]] = {}
     for c in found:
-        if c.score < floor or len(chosen) >= keep:
+        if c.score < floor:
             break
-        # the cap is per move: the tempo variants of one move would otherwise fill a slot
-        if per_move.get(moves[c.clip], 0) >= keep_per_clip or c.key in seen:
-            continue
+        mine = by_move.setdefault(moves[c.clip], [])
         # two candidates of one clip starting within a beat of each other are one choice
-        if any(o.clip == c.clip and abs(o.start_s - c.start_s) < 0.25 for o in chosen):
+        if len(mine) >= keep_per_clip or c.key in seen:
+            continue
+        if any(o.clip == c.clip and abs(o.start_s - c.start_s) < 0.25 for o in mine):
             continue
         seen.add(c.key)
-        per_move[moves[c.clip]] = per_move.get(moves[c.clip], 0) + 1
-        chosen.append(c)
+        mine.append(c)
+    for r in range(keep_per_clip):
+        this_round = [m[r] for m in by_move.values() if len(m) > r]
+        this_round.sort(key=lambda c: (-c.score, abs(c.stretch - 1.0), c.half_time, c.clip))
+        chosen += this_round[: keep - len(chosen)]
+        if len(chosen) >= keep:
+            break
     return [
         Candidate(
             c.slot,

@@ -1,9 +1,9 @@
 """Write the exported-rig fixtures ``bandai_rig.bvh`` and ``mixamo_rig.bvh`` (run once).
 
 Both carry the motion of one of our own default clips (4 s of
-``assets/motions/step_touch.bvh``, procedural, the project's licence, frozen in
-``rig_source.bvh``) retargeted onto the joint layout of a real exporter,
-so a test can load a rig as such tools write it without shipping anyone's data:
+``assets/motions/step_touch.bvh`` as it was then, now ``.bvh.gz``; procedural, the
+project's licence, frozen in ``rig_source.bvh``) retargeted onto the joint layout of a
+real exporter, so a test can load a rig as such tools write it without shipping anyone's data:
 
 - ``bandai_rig.bvh``: the Bandai Namco Research Motion Dataset layout. Root
   ``joint_Root`` on the floor under the hips, child ``Hips``, then ``Spine, Chest, Neck,
@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 from offline.motion.bvh import read_bvh, write_bvh  # noqa: E402
 from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul  # noqa: E402
 
-FROM = ROOT / "assets" / "motions" / "step_touch.bvh"
+FROM = ROOT / "assets" / "motions" / "step_touch.bvh.gz"
 SOURCE = Path(__file__).resolve().parent / "rig_source.bvh"
 """The source motion, frozen: 4 s of ``FROM`` at 30 fps, written on the first run, so the
 fixtures and the tests that compare them with it do not change when the library does."""
