@@ -32,8 +32,8 @@ effort, Eq. 3-4 -- a slowing of the whole body, not every joint stopping):
 - Each clip is checked as it is built (feet planted, on the floor, knees, elbows); a move
   that breaks a rule stops the script with a message.
 
-Besides the clips (``<move>.bvh.gz``, and ``<move>_<bpm>bpm.bvh.gz`` at 0.8 and 1.25 times
-its tempo) it writes ``index.json`` (per clip: ``file``, ``move``, ``bpm``, ``beats_s`` = the
+Besides the clips (``<move>.bvh.gz``, and ``<move>_<bpm>bpm.bvh.gz`` at 0.8, 1.25 and 1.5
+times its tempo) it writes ``index.json`` (per clip: ``file``, ``move``, ``bpm``, ``beats_s`` = the
 key-pose times, ``duration_s``, ``intensity``) and ``README.md``. Output is deterministic
 for a given ``--seed`` (which only varies the spine and head amplitudes by a few per cent).
 """
@@ -60,12 +60,16 @@ from offline.motion.skeleton import Motion, Skeleton  # noqa: E402
 DEFAULT_OUT = REPO / "assets" / "motions"
 DEFAULT_FPS = 60
 DEFAULT_SEED = 2006
-TEMPO_FACTORS = (0.8, 1.0, 1.25)
-"""Every move is written at its own tempo and at these multiples of it (``NAME_BPMbpm.bvh``):
-with the synthesis's stretch of +-10 % each move then covers about 0.72-1.38 times its
-tempo, 65-190 BPM over the library. (The moves are key poses on beats, so a variant is the
-same choreography at another tempo.) Three tempi, not a finer spread: each variant adds
-about 130 kB and 8 graph nodes, and the library stays under 15 MB with the salsa."""
+TEMPO_FACTORS = (0.8, 1.0, 1.25, 1.5)
+"""Every move is written at its own tempo and at these multiples of it
+(``NAME_BPMbpm.bvh.gz``), up to its ``max_bpm``: with the synthesis's stretch of +-10 % each
+move then covers about 0.72-1.65 times its tempo, and 8 of the 18 moves reach 180 BPM on
+the beat (2 with three tempi, when the salsa took 27 of 33 pieces of a 180 BPM song and its
+joint-speed sync fell to 0.75). The moves are key poses on beats, so a variant is the same
+choreography at another tempo. Not a finer spread (every 8 % from 60 to 190 BPM would be
+about 7 per move): the motion graph's build grows with the square of the library, and
+`dance demo` from a fresh clone takes 35 % longer with these four than before the moves
+were phrases (the issue allows 50 %)."""
 PRECISION = 4
 """Decimals in the BVH files: 0.1 mm and 1e-4 degree (keeps the library under 3 MB)."""
 
@@ -223,6 +227,9 @@ class Choreo:
     intensity: str
     description: str
     beats_per_key: int = 1
+    max_bpm: float = 200.0
+    """Fastest tempo variant written (:data:`TEMPO_FACTORS`): a quick jump or crossing step
+    beyond it turns the joints faster than a dancer can."""
     groove: float = 1.0
     """Scale of the groove (:data:`GROOVE_DEG`); -1 circles the other way round, for a move
     whose own side bends would otherwise work against it."""
@@ -397,7 +404,7 @@ minimum of weight effort, Eq. 3-4, not zero speed)."""
 FLOW_KEY_S = 0.7
 """Keys further apart than this [s] flow less (in proportion): a slow move's accent would
 otherwise melt into the flow."""
-GROOVE_DEG = 9.0
+GROOVE_DEG = 10.0
 """The groove: how far the chest circles [deg] (60 % of it in the abdomen, 40 % in the
 chest), to the right and the left on alternate keys, forward and back between them;
 before it the trunk bent less than 4 degrees in 10 of the 18 moves."""
@@ -894,9 +901,13 @@ def load_move(path: Path) -> Choreo:
         d = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as err:
         raise ValueError(f"{path.name}: {err}") from None
+    missing = [k for k in ("move", "bpm", "intensity", "description", "phrase") if k not in d]
+    if missing:
+        raise ValueError(f"{path.name}: no {', '.join(missing)} (see scripts/moves/README.md)")
     c = Choreo(
         d["move"], float(d["bpm"]), d["intensity"], d["description"],
         beats_per_key=int(d.get("beats_per_key", 1)), groove=float(d.get("groove", 1.0)),
+        max_bpm=float(d.get("max_bpm", 200.0)),
     )  # fmt: skip
     for name in " ".join(d["phrase"]).split():
         for entry in section(d, name.lstrip("~"), path.name):
@@ -1043,6 +1054,8 @@ def write_library(out: Path, fps: float, seed: int, *, quiet: bool = False) -> l
         ch = load_move(path)
         base_bpm = ch.bpm
         ch.bpm = float(round(base_bpm * factor))
+        if ch.bpm > ch.max_bpm:
+            continue
         built = build(ch, fps, np.random.default_rng([seed, k]))
         facts = check(built)
         bad = problems(facts)
@@ -1106,7 +1119,7 @@ def main(argv: list[str] | None = None) -> int:
         entries = write_library(args.out, args.fps, args.seed, quiet=args.quiet)
     except ValueError as err:
         print(f"make_motions: {err}", file=sys.stderr)
-        return 1
+        return 2
     total = sum(e["duration_s"] for e in entries)
     if not args.quiet:
         print(f"{len(entries)} clips, {total:.1f} s in {args.out}")

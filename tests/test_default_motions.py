@@ -124,13 +124,17 @@ def test_library_is_big_and_varied(index: dict, library: list[Clip]) -> None:
         assert 15.9 <= beats <= 18.1, f"{c.name}: {beats:.1f} beats"
         assert c.motion.fps == pytest.approx(60.0)
         assert c.motion.duration_s == pytest.approx(c.entry["duration_s"], abs=1e-3), c.name
-        assert 65 <= c.entry["bpm"] <= 180, c.name
+        assert 65 <= c.entry["bpm"] <= 200, c.name
     assert len({c.entry["bpm"] for c in library}) >= 20, "too few distinct tempi"
     assert {c.entry["intensity"] for c in library} == {"low", "medium", "high"}
-    # every move at three tempi (0.8, 1 and 1.25 times its own), one choreography
+    # every move at 0.8, 1, 1.25 and 1.5 times its own tempo (the last left out above a
+    # move's quickest), one choreography
     for move in moves:
         bpms = sorted(c.entry["bpm"] for c in library if c.entry["move"] == move)
-        assert len(bpms) == 3 and bpms[2] / bpms[0] == pytest.approx(1.25 / 0.8, rel=0.03), move
+        assert len(bpms) in (3, 4), move
+        assert bpms[2] / bpms[0] == pytest.approx(1.25 / 0.8, rel=0.03), move
+        assert len(bpms) == 3 or bpms[3] / bpms[0] == pytest.approx(1.5 / 0.8, rel=0.03), move
+    assert sum(c.entry["bpm"] >= 150 for c in library) >= 15, "too few fast clips"
     on_disk = {p.name for p in MOTIONS.glob("*.bvh*")}
     assert on_disk == {c.name for c in library}, "index.json and the BVH files disagree"
     size = sum(p.stat().st_size for p in MOTIONS.iterdir() if p.is_file())
