@@ -345,3 +345,17 @@ def test_violation_finds_the_slot_where_a_run_crosses_the_limit() -> None:
     assert _violation(names, slots, 24.0, {(4, "a")}) is not None  # the window rule next
     varied = ["a", "b", "c", "d", "e", "a"]
     assert _violation(varied, slots, 24.0, set()) is None
+
+
+def test_every_slot_offers_several_moves(music, library) -> None:  # type: ignore[no-untyped-def]
+    """With phrase-long clips one move has many perfect anchors; a slot must still offer
+    MIN_MOVES moves (else the variety rules have nothing to switch to)."""
+    from offline.synthesis.candidates import KEEP_PER_SLOT, MIN_MOVES, find_candidates, make_slots
+
+    for slot in make_slots(music)[1:-1]:
+        found = find_candidates(slot, library.clips)
+        moves = {move_name(library.clips[c.clip].name) for c in found}
+        assert len(moves) >= MIN_MOVES, f"slot {slot.index}: {sorted(moves)}"
+        assert len(found) <= KEEP_PER_SLOT + MIN_MOVES
+        # the best-scoring candidate is always among them
+        assert max(c.score for c in found) == pytest.approx(found[0].score)

@@ -39,9 +39,12 @@ MAX_SLOT_BEATS: int = 8
 """Longest slot [beats]; segments are cut into the fewest slots of at most this many."""
 KEEP_PER_SLOT: int = 15
 """Candidates kept per slot (best rhythm scores), at most :data:`KEEP_PER_CLIP` per move
-(the tempo variants of a move together, :func:`offline.motion.database.move_name`),
-each move's best first."""
+(the tempo variants of a move together, :func:`offline.motion.database.move_name`); then
+the next moves' best, up to :data:`MIN_MOVES` moves."""
 KEEP_PER_CLIP: int = 6
+MIN_MOVES: int = 8
+"""Fewest moves a slot offers (their best candidates added past :data:`KEEP_PER_SLOT`)
+where that many score above the floor."""
 MIN_SCORE: float = 0.5
 """Candidates below this rhythm score are dropped (the "thresholding" of §6.1), unless a
 slot would be left with none, in which case its best ones are kept."""
@@ -285,10 +288,7 @@ def find_candidates(
     chosen: list[Candidate] = []
     seen: set[tuple[int, int, int, int]] = set()
     moves = {c.clip: move_name(clips[c.clip].name) for c in found}
-    # each move's candidates, best first; then taken in rounds, every move's best before
-    # any move's second, so that a slot offers as many moves as it can (with long clips
-    # one move has many perfect anchors, and four moves filled every slot: the variety
-    # rules of offline.synthesis.synthesize then had nothing to switch to)
+    # the best ``keep`` by score (at most ``keep_per_clip`` per move) ...
     by_move: dict[str, list[Candidate]] = {}
     for c in found:
         if c.score < floor:
@@ -301,12 +301,18 @@ def find_candidates(
             continue
         seen.add(c.key)
         mine.append(c)
-    for r in range(keep_per_clip):
-        this_round = [m[r] for m in by_move.values() if len(m) > r]
-        this_round.sort(key=lambda c: (-c.score, abs(c.stretch - 1.0), c.half_time, c.clip))
-        chosen += this_round[: keep - len(chosen)]
-        if len(chosen) >= keep:
+        if len(chosen) < keep:
+            chosen.append(c)
+    # ... and the best of the next moves until the slot offers MIN_MOVES: with phrase-long
+    # clips one move has many perfect anchors, and four moves filled every slot, so the
+    # variety rules of offline.synthesis.synthesize had nothing to switch to
+    taken = {moves[c.clip] for c in chosen}
+    for name, m in by_move.items():  # in order of each move's best score
+        if len(taken) >= MIN_MOVES:
             break
+        if name not in taken:
+            chosen.append(m[0])
+            taken.add(name)
     return [
         Candidate(
             c.slot,
