@@ -82,6 +82,12 @@ def _build_db(folder: str, cache: str | None) -> MotionDatabase:
 
 def _print_skipped(db: MotionDatabase) -> None:
     for name, reason in db.skipped:
+        # the reader's message names the file by its full path: once is enough
+        full = str(Path(db.folder) / name)
+        for form in (repr(full), full, repr(name), name, Path(name).name):
+            if reason.startswith(form):
+                reason = reason[len(form) :].lstrip(" :")
+                break
         print(f"  skipped {name}: {reason}")
 
 

@@ -155,4 +155,5 @@ def test_a_rig_that_cannot_be_mapped_is_one_line_and_exit_2(tmp_path: Path) -> N
     assert len(r.stderr.strip().splitlines()) == 1 and "no usable motion clip" in r.stderr
     skipped = [line for line in r.stdout.splitlines() if "skipped flat_foot.bvh" in line]
     assert len(skipped) == 1 and "the body link l_foot" in skipped[0], r.stdout
+    assert skipped[0].count("flat_foot.bvh") == 1, skipped[0]  # the file named once
     assert "Traceback" not in r.stderr + r.stdout
