@@ -294,9 +294,10 @@ def find_candidates(
         if c.score < floor:
             break
         mine = by_move.setdefault(moves[c.clip], [])
-        # two candidates of one clip starting within a beat of each other are one choice
+        # the cap is per move: the tempo variants of one move would otherwise fill a slot
         if len(mine) >= keep_per_clip or c.key in seen:
             continue
+        # two candidates of one clip starting within a beat of each other are one choice
         if any(o.clip == c.clip and abs(o.start_s - c.start_s) < 0.25 for o in mine):
             continue
         seen.add(c.key)
