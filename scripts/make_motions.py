@@ -278,22 +278,19 @@ class Choreo:
         else:
             heading = (last["r_fyaw"] - out["r"] + last["l_fyaw"] - out["l"]) / 2.0
         c, s_ = np.cos(np.radians(heading)), np.sin(np.radians(heading))
-        p = neutral()
-
-        def placed(side: str, cx: float, cz: float) -> tuple[float, float]:
-            lx, lz = p[f"{side}_tx"], p[f"{side}_tz"]
-            return cx + c * lx + s_ * lz, cz - s_ * lx + c * lz
-
         if anchor:
-            ax, az = placed(anchor, 0.0, 0.0)
-            cx, cz = last[f"{anchor}_tx"] - ax, last[f"{anchor}_tz"] - az
+            at = _stance_foot(0.0, 0.0, anchor, heading)
+            cx, cz = (
+                last[f"{anchor}_tx"] - at[f"{anchor}_tx"],
+                last[f"{anchor}_tz"] - at[f"{anchor}_tz"],
+            )
         else:
             mx, mz = (last["r_tx"] + last["l_tx"]) / 2.0, (last["r_tz"] + last["l_tz"]) / 2.0
             cx, cz = mx - s_ * FOOT_Z, mz - c * FOOT_Z
+        p = neutral()
         p["x"], p["z"], p["yaw"] = cx, cz, heading
         for side in SIDES:
-            p[f"{side}_tx"], p[f"{side}_tz"] = placed(side, cx, cz)
-            p[f"{side}_fyaw"] += heading
+            p.update(_stance_foot(cx, cz, side, heading))
         bump_ = dict(extra.pop("bump", {}) or {})  # type: ignore[call-overload]
         window = dict(extra.pop("window", {}) or {})  # type: ignore[call-overload]
         if anchor:
