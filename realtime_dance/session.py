@@ -26,6 +26,7 @@ import numpy as np
 from offline.fileio import atomic_output, check_output_path
 from realtime_dance.audio_io import AudioSource, SimulatedFeeder
 from realtime_dance.picker import Picker
+from realtime_dance.record import Recorder
 from realtime_dance.stream.analysis import StreamAnalyzer
 from realtime_dance.stream.ring import RingBuffer
 
@@ -142,6 +143,7 @@ def run_session(
     collect_costs: bool = False,
     stop: threading.Event | None = None,
     status: LiveStatus | None = None,
+    record: Recorder | None = None,
 ) -> SessionStats:
     """Drive the analysis and the picker from ``source`` until it is finished.
 
@@ -168,6 +170,9 @@ def run_session(
         Set by another thread (the window closing) to end the session early.
     status : LiveStatus, optional
         Updated for a display: tempo, recent beats, the move being planned.
+    record : Recorder, optional
+        Samples the dance as drawn after every pass (``--bvh``); when the source ends, up
+        to the length of the audio. An interrupted session leaves it where the clock was.
     """
     sr = source.samplerate
     ring = source.ring
@@ -264,6 +269,8 @@ def run_session(
             report_keyposes(now)
             if on_frame is not None:
                 on_frame(now)
+            if record is not None:
+                record.until(now)
             if max_audio_s is not None and now >= max_audio_s:
                 break
             if stop is not None and stop.is_set():
@@ -281,6 +288,8 @@ def run_session(
     drain()
     stats.audio_s = fed / sr
     report_keyposes(stats.audio_s)
+    if record is not None:
+        record.finish(stats.audio_s)
     stats.wall_s = time.perf_counter() - t_wall
     stats.fallbacks = dict(picker.fallbacks)
     stats.dropped_frames = ring.dropped_frames

@@ -18,6 +18,7 @@ from offline.errors import DanceError, ParameterError
 if TYPE_CHECKING:
     from realtime_dance.audio_io import AudioSource
     from realtime_dance.picker import Picker
+    from realtime_dance.record import Recorder
     from realtime_dance.session import EventLog, SessionStats
 
 DEFAULT_SAMPLERATE: int = 44100
@@ -162,6 +163,41 @@ def _finish(stats: SessionStats, events: str | None) -> int:
     return 0
 
 
+def _recorder(args: argparse.Namespace, picker: Picker) -> Recorder | None:
+    """The ``--bvh`` recorder of a session, its output path checked before anything starts."""
+    from offline.fileio import check_output_path
+    from realtime_dance.record import Recorder
+
+    if args.bvh is None:
+        return None
+    check_output_path(args.bvh, what="BVH file")
+    if (
+        args.events is not None
+        and args.events != "-"
+        and Path(args.events).resolve() == Path(args.bvh).resolve()
+    ):
+        raise ParameterError(f"--bvh and --events both name {args.bvh!r}; give two files")
+    return Recorder(picker, args.bvh_fps)
+
+
+@contextlib.contextmanager
+def _recording(recorder: Recorder | None, path: str | None) -> Iterator[None]:
+    """Save the recording when the session ends: normally, on an error after the dance
+    began (a lost device), and on Ctrl-C or SIGTERM (the dance up to that moment)."""
+    if recorder is None or path is None:
+        yield
+        return
+    try:
+        yield
+    except BaseException:
+        if recorder.has_pose:
+            recorder.save(path)
+            print(f"wrote {path} (the dance up to where it stopped)", file=sys.stderr)
+        raise
+    motion = recorder.save(path)
+    print(f"wrote {path} ({motion.n_frames} frames at {motion.fps:g} fps)")
+
+
 def cmd_play(args: argparse.Namespace) -> int:
     """``dance play AUDIO``: play a file and dance to exactly what is played."""
     from offline.audio import check_analysable, load_audio
@@ -178,6 +214,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     y, sr = load_audio(args.audio, sr=None)
     check_analysable(y, sr, what=repr(str(args.audio)))
     picker = _picker(args.motions, args.cache)
+    recorder = _recorder(args, picker)
     ring = make_ring(sr, 1)
     source: audio_io.AudioSource
     if args.fast:
@@ -187,11 +224,13 @@ def cmd_play(args: argparse.Namespace) -> int:
     else:
         source = audio_io.PlaybackStream(y, ring, samplerate=sr, device=args.device)
     quiet = contextlib.nullcontext() if args.fast or args.no_audio_out else _quiet_portaudio()
-    with events, quiet:
+    with _recording(recorder, args.bvh), events, quiet:
         if args.headless or args.fast:
-            stats = run_session(source, picker, events=events, fast=args.fast, stall=stall)
+            stats = run_session(
+                source, picker, events=events, fast=args.fast, stall=stall, record=recorder
+            )
         else:
-            stats = run_with_window(source, picker, events, stall=stall)
+            stats = run_with_window(source, picker, events, stall=stall, record=recorder)
     if args.loop > 1:
         print(f"RSS {stats.rss_start_mb:.1f} MB at the start, {stats.rss_end_mb:.1f} MB at the end")
     return _finish(stats, args.events)
@@ -207,18 +246,29 @@ def cmd_live(args: argparse.Namespace) -> int:
     _need_display(args.headless)
     events = EventLog(args.events)
     picker = _picker(args.motions, args.cache)
+    recorder = _recorder(args, picker)
     ring = make_ring(args.samplerate, 1)
     capture = audio_io.CaptureStream(ring, device=args.device, samplerate=args.samplerate)
     until = f" for {args.duration:g} s" if args.duration else "; Ctrl-C stops"
     print(f"listening to {capture.device_name} at {args.samplerate} Hz{until}", flush=True)
-    with events, _quiet_portaudio():
+    with _recording(recorder, args.bvh), events, _quiet_portaudio():
         if args.headless:
             stats = run_session(
-                capture, picker, events=events, max_audio_s=args.duration, check=capture.check
+                capture,
+                picker,
+                events=events,
+                max_audio_s=args.duration,
+                check=capture.check,
+                record=recorder,
             )
         else:
             stats = run_with_window(
-                capture, picker, events, max_audio_s=args.duration, check=capture.check
+                capture,
+                picker,
+                events,
+                max_audio_s=args.duration,
+                check=capture.check,
+                record=recorder,
             )
     return _finish(stats, args.events)
 
@@ -226,6 +276,7 @@ def cmd_live(args: argparse.Namespace) -> int:
 def _render(args: argparse.Namespace, audio: str | Path, mode: str, tail: str) -> int:
     from realtime_dance.render.video import parse_size, render_video
 
+    bvh = getattr(args, "bvh", None)
     result = render_video(
         audio,
         args.output,
@@ -234,11 +285,14 @@ def _render(args: argparse.Namespace, audio: str | Path, mode: str, tail: str) -
         size=parse_size(args.size),
         fps=args.fps,
         cache=args.cache,
+        bvh=bvh,
     )
     print(
         f"wrote {result.path} ({result.duration_s:.1f} s, {result.frames} frames, H.264 + AAC) "
         + tail.format(seconds=result.seconds)
     )
+    if bvh is not None:
+        print(f"wrote {bvh} (the motion as drawn, {result.frames} frames at {args.fps:g} fps)")
     return 0
 
 
@@ -311,6 +365,19 @@ def _common(p: argparse.ArgumentParser, default_motions: Path) -> None:
         "as JSON lines ('-' for standard output)",
     )
     p.add_argument("--headless", action="store_true", help="no window (the default with --fast)")
+    p.add_argument(
+        "--bvh",
+        metavar="OUT.bvh",
+        help="record the dance exactly as drawn to a BVH file, written when the session "
+        "ends (also on Ctrl-C or SIGTERM: the dance up to then)",
+    )
+    p.add_argument(
+        "--bvh-fps",
+        type=float,
+        default=60.0,
+        metavar="N",
+        help="frame rate of the --bvh recording (default 60)",
+    )
 
 
 def add_commands(sub: argparse._SubParsersAction, default_motions: Path) -> None:
@@ -373,6 +440,12 @@ def add_commands(sub: argparse._SubParsersAction, default_motions: Path) -> None
         "live (default offline)",
     )
     _video_options(rn)
+    rn.add_argument(
+        "--bvh",
+        metavar="OUT.bvh",
+        help="also write the motion exactly as drawn, one BVH frame per video frame "
+        "(written with the video: both or neither)",
+    )
     add_library_options(rn, default_motions)
     rn.set_defaults(func=cmd_render)
 

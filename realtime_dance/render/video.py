@@ -11,6 +11,7 @@ frames, so it lasts as long as the music to within a frame.
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 from collections.abc import Callable
@@ -25,6 +26,7 @@ from offline.fileio import atomic_output, check_output_path
 
 if TYPE_CHECKING:
     from offline.motion.database import MotionDatabase
+    from offline.motion.skeleton import Motion
     from realtime_dance.render.scene import OffscreenRenderer
 
 MODES = ("offline", "streaming")
@@ -153,8 +155,19 @@ def render_video(
     cache: str | None = None,
     progress: bool | None = None,
     say: Callable[[str], None] = print,
+    bvh: str | Path | None = None,
+    on_points: Callable[[int, np.ndarray | None], None] | None = None,
 ) -> RenderResult:
     """Render the dance to ``audio`` into the MP4 ``out``; see the module notes.
+
+    Parameters
+    ----------
+    bvh : path, optional
+        Also write the motion exactly as drawn, one BVH frame per video frame (``--bvh``);
+        written with the video (both or neither).
+    on_points : callable(frame, points or None), optional
+        Called with the ``(J + E, 3)`` points [m] of every frame drawn (None: the empty
+        stage before the first plan); for tests that compare the drawing with the BVH.
 
     Raises
     ------
@@ -176,6 +189,10 @@ def render_video(
         raise ParameterError(f"--fps {fps:g} must be between 1 and 120 frames per second")
     out = Path(out)
     check_output_path(out, what="video")
+    if bvh is not None:
+        check_output_path(bvh, what="BVH file")
+        if Path(bvh).resolve() == out.resolve():
+            raise ParameterError(f"--bvh {str(bvh)!r} is the video's own path; name another file")
     t0 = time.perf_counter()
     y, sr = load_audio(audio, sr=None)
     check_analysable(y, sr, what=repr(str(audio)))
@@ -190,39 +207,77 @@ def render_video(
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=n_frames, unit="frame", desc=f"render {out.name}", disable=not show)
     try:
-        with atomic_output(out, what="video") as tmp:
+        with contextlib.ExitStack() as stack:
+            tmp = stack.enter_context(atomic_output(out, what="video"))
+            bvh_tmp = (
+                None if bvh is None else stack.enter_context(atomic_output(bvh, what="BVH file"))
+            )
             enc = _Encoder(tmp, Path(audio), size, fps)
+            draw = _Drawer(renderer, enc, bar, on_points)
             try:
                 if mode == "offline":
-                    _render_offline(audio, db, cache, renderer, enc, n_frames, fps, bar)
+                    drawn = _render_offline(audio, db, cache, draw, n_frames, fps)
                 else:
-                    _render_streaming(y, sr, db, cache, renderer, enc, n_frames, fps, bar)
+                    drawn = _render_streaming(y, sr, db, cache, draw, n_frames, fps)
                 enc.finish()
             except BaseException:
                 enc.kill()
                 raise
+            if bvh_tmp is not None:
+                from offline.motion.bvh import format_bvh
+
+                text = format_bvh(drawn, on_floor=True)
+                bvh_tmp.write_text(text, encoding="utf-8", newline="\n")
     finally:
         bar.close()
         renderer.release()
     return RenderResult(out, n_frames, n_frames / fps, time.perf_counter() - t0)
 
 
-def _frame_camera(renderer: OffscreenRenderer, points: np.ndarray, dt: float) -> None:
-    from realtime_dance.render.window import framing_target
+class _Drawer:
+    """Draws one video frame from the points of a pose (or the empty stage) and encodes it."""
 
-    renderer.camera.update(framing_target(points), dt)
+    def __init__(
+        self,
+        renderer: OffscreenRenderer,
+        enc: _Encoder,
+        bar: Any,
+        on_points: Callable[[int, np.ndarray | None], None] | None,
+    ) -> None:
+        self.renderer = renderer
+        self.enc = enc
+        self.bar = bar
+        self.on_points = on_points
+        self.frames = 0
+
+    def __call__(self, points: np.ndarray | None, flash: float, dt: float) -> None:
+        from realtime_dance.render.window import framing_target
+
+        r = self.renderer
+        if points is not None:
+            r.camera.update(framing_target(points), dt)
+            frame = r.render(points, self.parents, flash=flash)
+        else:  # nothing planned yet: the empty stage
+            frame = np.empty((r.height, r.width, 3), dtype=np.uint8)
+            frame[:] = np.round(255 * np.asarray(r.scene.background[:3]))
+        if self.on_points is not None:
+            self.on_points(self.frames, points)
+        self.enc.write(frame)
+        self.bar.update(1)
+        self.frames += 1
+
+    parents: np.ndarray = np.zeros(0, dtype=np.int64)
 
 
 def _render_offline(
     audio: str | Path,
     db: MotionDatabase,
     cache: str | None,
-    renderer: OffscreenRenderer,
-    enc: _Encoder,
+    draw: _Drawer,
     n_frames: int,
     fps: float,
-    bar: Any,
-) -> None:
+) -> Motion:
+    """Draw the dance of ``dance synth``; returns the motion as drawn (one frame per frame)."""
     from offline.music import analyze_music
     from offline.synthesis.synthesize import synthesize
     from realtime_dance.render.pose import motion_points, skeleton_parents
@@ -230,15 +285,15 @@ def _render_offline(
     music = analyze_music(audio)
     dance = synthesize(music, db, cache_dir=cache)
     beats = tuple(float(b) for b in music.beats_s)
-    parents = skeleton_parents(dance.motion.skeleton)
+    draw.parents = skeleton_parents(dance.motion.skeleton)
+    drawn = dance.motion.sample(np.arange(n_frames) / fps)
     chunk = 256
     for a in range(0, n_frames, chunk):
         times = np.arange(a, min(n_frames, a + chunk)) / fps
         points = motion_points(dance.motion.sample(times))
         for k, t in enumerate(times):
-            _frame_camera(renderer, points[k], 1.0 / fps)
-            enc.write(renderer.render(points[k], parents, flash=_flash(t, beats)))
-            bar.update(1)
+            draw(points[k], _flash(t, beats), 1.0 / fps)
+    return drawn
 
 
 def _flash(t: float, beats: tuple[float, ...]) -> float:
@@ -252,41 +307,33 @@ def _render_streaming(
     sr: int,
     db: MotionDatabase,
     cache: str | None,
-    renderer: OffscreenRenderer,
-    enc: _Encoder,
+    draw: _Drawer,
     n_frames: int,
     fps: float,
-    bar: Any,
-) -> None:
+) -> Motion:
+    """Feed the streaming path as if live and draw each frame once the clock has passed it;
+    returns the motion as drawn (the recording, :mod:`realtime_dance.record`)."""
     from offline.synthesis.graph import build_graph
     from realtime_dance.picker import Picker
+    from realtime_dance.record import Recorder
     from realtime_dance.render.pose import pose_points, skeleton_parents
     from realtime_dance.session import EventLog, LiveStatus, LoopedFeeder, make_ring, run_session
 
     picker = Picker(db, build_graph(db, cache_dir=cache))
-    parents = skeleton_parents(picker.skeleton)
+    draw.parents = skeleton_parents(picker.skeleton)
     status = LiveStatus()
-    next_frame = 0
-    last_points: list[np.ndarray] = []
+    record = Recorder(picker, fps)
 
     def draw_until(now_s: float) -> None:
-        nonlocal next_frame
-        while next_frame < n_frames and next_frame / fps <= now_s:
-            t = next_frame / fps
-            pose = picker.sample(t)
-            if pose is not None:
-                last_points[:] = [pose_points(picker.skeleton, *pose)]
-            if last_points:
-                _frame_camera(renderer, last_points[0], 1.0 / fps)
-                frame = renderer.render(last_points[0], parents, flash=_flash(t, status.beats_s))
-            else:  # nothing planned yet: the empty stage
-                frame = np.empty((renderer.height, renderer.width, 3), dtype=np.uint8)
-                frame[:] = np.round(255 * np.asarray(renderer.scene.background[:3]))
-            enc.write(frame)
-            bar.update(1)
-            next_frame += 1
+        record.until(now_s, limit=n_frames)
+        while draw.frames < record.n_frames:
+            k = draw.frames
+            pose = record.pose(k)
+            points = None if pose is None else pose_points(picker.skeleton, *pose)
+            draw(points, _flash(k / fps, status.beats_s), 1.0 / fps)
 
     source = LoopedFeeder(y, make_ring(sr, 1), samplerate=sr)
     with EventLog(None) as events:
         run_session(source, picker, events=events, fast=True, on_frame=draw_until, status=status)
     draw_until(np.inf)
+    return record.motion()
