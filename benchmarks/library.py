@@ -281,10 +281,7 @@ def play_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> No
                 continue
             events = [json.loads(line) for line in ev.read_text().splitlines()]
         segs = [e for e in events if e["type"] == "segment"]
-        spans = [
-            (float(e["t_s"]), float(e["end_s"]), move_name(db.clips[int(e["clip"])].name))
-            for e in segs
-        ]
+        spans = [(float(e["t_s"]), float(e["end_s"]), move_name(str(e["clip"]))) for e in segs]
         n, fewest, longest = variety(spans)
         met += fewest >= 6 and longest <= 16.0
         jumps = sum(e["kind"] == "jump" for e in segs) / max(1, len(segs))

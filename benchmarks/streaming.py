@@ -21,10 +21,19 @@ in-process; madmom: RNN + DBN online), with the ratio.
 (e) Synthetic hard cases from :mod:`offline.signals` (swung bands, off-beat intros, a
 break with a pickup, plain drums at 60-200 BPM): our StreamAnalyzer in-process and madmom
 online side by side.
+(f) Phrases (issue 13), per piece, with the default library and with the salsa clips: the
+dance as drawn, recorded by ``dance play --fast --bvh``, against the offline dance of the
+same song (``dance synth``): jumps per beat (check <= 25 %) and the median run between
+jumps (check >= 4 beats), from the events; beat alignment music -> motion and motion ->
+music of the joint-speed motion beats (``offline.metrics.motion_beats``, an independent
+detector) against the annotated beats after 5 s (check: streamed >= offline - 0.05); foot
+skating (check: <= offline + 0.02); the largest per-frame joint displacement of the drawn
+dance against the 99th percentile of the source clips' at the same frame rate (check: <=).
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import subprocess
 import sys
@@ -336,6 +345,129 @@ def synthetic(madmom: _common.MadmomBeats | None) -> None:
     print()
 
 
+RECORD_FPS = 60.0
+"""Frame rate of the recorded streamed dance, and of every per-frame comparison in (f)."""
+AFTER_S = 5.0
+"""Beats before this are not scored in (f) (the lock-in; both dances alike)."""
+
+
+def jump_stats(events: list[dict]) -> tuple[float, float, int]:
+    """(jumps per beat, median run between jumps [beats], beats) of a session's events.
+
+    From the ``keypose`` records (each move as played, final): a jump is a move that does
+    not start in the clip where the previous one stopped (another clip, or another place
+    in it); a run is the beats from one jump to the next.
+    """
+    played = [e for e in events if e["type"] == "keypose"]
+    beat_times = np.array([e["t_s"] for e in events if e["type"] == "beat"])
+    runs: list[int] = []
+    jumps = 0
+    run_start = played[0]["start_s"] if played else 0.0
+    for prev, e in itertools.pairwise(played):
+        same = e["clip"] == prev["clip"] and abs(e["clip_start_s"] - prev["clip_end_s"]) < 1e-3
+        if not same:
+            jumps += 1
+            inside = (beat_times >= run_start - 1e-3) & (beat_times < e["start_s"] - 1e-3)
+            runs.append(int(inside.sum()))
+            run_start = e["start_s"]
+    if played:
+        runs.append(int((beat_times >= run_start - 1e-3).sum()))
+    n_beats = int(beat_times.size)
+    return jumps / max(1, n_beats), float(np.median(runs)) if runs else 0.0, n_beats
+
+
+def frame_jumps(motion) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Per frame, the largest displacement of any joint since the last frame [m] (T - 1,)."""
+    p = motion.positions()
+    return np.linalg.norm(np.diff(p, axis=0), axis=-1).max(axis=1)
+
+
+def source_jump_p99(db, fps: float) -> float:  # type: ignore[no-untyped-def]
+    """99th percentile over every frame of every clip (resampled to ``fps``) of
+    :func:`frame_jumps`."""
+    parts = []
+    for clip in db.clips:
+        m = clip.motion
+        t = np.arange(0.0, m.duration_s, 1.0 / fps)
+        if t.size > 2:
+            parts.append(frame_jumps(m.sample(t)))
+    return float(np.percentile(np.concatenate(parts), 99))
+
+
+def drawn_scores(motion, truth: np.ndarray) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """Alignment both ways (truth after :data:`AFTER_S`), skating and largest frame jump."""
+    mb = metrics.motion_beats(motion)
+    ref = truth[truth >= AFTER_S]
+    mb_late = mb[mb >= AFTER_S]
+    return {
+        "m2m": metrics.beat_alignment(ref, mb),
+        "mo2mu": metrics.beat_alignment(mb_late, truth),
+        "skate": metrics.foot_skating_ratio(motion),
+        "jump": float(frame_jumps(motion).max()),
+    }
+
+
+def phrases(data: Path, cache: Path, n_pieces: int) -> None:
+    """(f): the streamed dance as drawn against the offline dance, both libraries."""
+    from offline.motion.bvh import read_bvh
+    from offline.motion.database import MotionDatabase
+
+    libraries = [("default", ROOT / "assets" / "motions"), ("salsa", data / "motion" / "cmu_salsa")]
+    pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
+    for name, motions in libraries:
+        db = MotionDatabase.build(motions, cache_dir=cache, progress=False)
+        p99 = source_jump_p99(db, RECORD_FPS)
+        rows = []
+        met = {"jumps": 0, "run": 0, "align": 0, "skate": 0, "jump": 0}
+        for path in pieces:
+            truth = _ref_beats(path)
+            with tempfile.TemporaryDirectory() as tmp:
+                ev_path, bvh, off_bvh = (Path(tmp) / f for f in ("ev.jsonl", "s.bvh", "o.bvh"))
+                lib = ["--motions", str(motions), "--cache", str(cache)]
+                cmd = [*DANCE, "play", str(path), "--fast", "--events", str(ev_path)]
+                cmd += ["--bvh", str(bvh), "--bvh-fps", f"{RECORD_FPS:g}", *lib]
+                subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
+                cmd = [*DANCE, "synth", str(path), "-o", str(off_bvh), *lib]
+                subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
+                events = read_events(ev_path)
+                streamed = read_bvh(bvh)
+                offline = read_bvh(off_bvh)
+            offline = offline.sample(np.arange(0.0, offline.duration_s, 1.0 / RECORD_FPS))
+            per_beat, run, _beats = jump_stats(events)
+            s, o = drawn_scores(streamed, truth), drawn_scores(offline, truth)
+            met["jumps"] += per_beat <= 0.25
+            met["run"] += run >= 4
+            met["align"] += s["m2m"] >= o["m2m"] - 0.05 and s["mo2mu"] >= o["mo2mu"] - 0.05
+            met["skate"] += s["skate"] <= o["skate"] + 0.02
+            met["jump"] += s["jump"] <= p99
+            rows.append(
+                [
+                    path.stem,
+                    fmt(100 * per_beat, ".0f"),
+                    fmt(run, ".1f"),
+                    f"{s['m2m']:.2f} / {s['mo2mu']:.2f}",
+                    f"{o['m2m']:.2f} / {o['mo2mu']:.2f}",
+                    fmt(s["skate"], ".3f"),
+                    fmt(o["skate"], ".3f"),
+                    fmt(100 * s["jump"], ".1f"),
+                    fmt(100 * o["jump"], ".1f"),
+                ]
+            )
+        n = len(rows)
+        print(f"(f) Phrases: the streamed dance as drawn ({RECORD_FPS:g} fps), {name} library")
+        heads = ["piece", "jumps %", "run beats", "align s", "align off", "skate s", "skate off"]
+        heads += ["max jump cm", "off cm"]
+        print(table(heads, rows))
+        print(
+            f"checks met: jumps <= 25 % {met['jumps']}/{n}; median run >= 4 beats {met['run']}/{n};"
+            f" alignment >= offline - 0.05 (both ways) {met['align']}/{n}; skating <= offline"
+            f" + 0.02 {met['skate']}/{n}; max frame jump <= sources' p99 ({100 * p99:.1f} cm)"
+            f" {met['jump']}/{n}\n"
+            "align: music -> motion / motion -> music (sigma 50 ms, after 5 s); s = streamed,"
+            " off = dance synth of the same song.\n"
+        )
+
+
 def cost(data: Path, motions: Path, cache: Path, repeat: int) -> None:
     from offline.motion.database import MotionDatabase
     from offline.synthesis.graph import build_graph
@@ -406,6 +538,9 @@ def main() -> int:
     parser.add_argument("--pieces", type=int, default=10, help="annotated pieces (default 10)")
     parser.add_argument("--hour", action="store_true", help="also stream an hour (about 2 min)")
     parser.add_argument(
+        "--only-phrases", action="store_true", help="only (f), the phrases of the drawn dance"
+    )
+    parser.add_argument(
         "--no-madmom", action="store_true", help="skip madmom (its columns show '-')"
     )
     args = parser.parse_args()
@@ -423,6 +558,10 @@ def main() -> int:
         madmom_check(data, madmom)
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp)
+        if args.only_phrases:
+            phrases(data, cache, args.pieces)
+            return 0
+        phrases(data, cache, args.pieces)
         if args.pieces > 0:
             quality(data, motions, cache, args.pieces, madmom)
         cost(data, motions, cache, args.repeat)

@@ -70,8 +70,6 @@ BLEND_MAX_S: float = 0.4
 """... but no longer than this [s], nor than 60 % of the move it blends into."""
 STRETCH_WEIGHT: float = 2.0
 """Cost per unit of |log stretch| in the choice (against |quantile difference| of intensity)."""
-CONTINUE_BONUS: float = 0.05
-"""Preference for playing on in the same clip (no blend needed)."""
 HISTORY_S: float = 12.0
 """Moves ended longer ago than this are forgotten."""
 WIDE_MIN: float = 0.8
@@ -96,6 +94,21 @@ USAGE_S: float = 60.0
 USAGE_WEIGHT: float = 1.0
 """Cost of a clip per share of the last :data:`USAGE_S` it has played: a clip that filled
 the last minute costs as much as the worst intensity match, so other moves get a turn."""
+CHANGE_Q: float = 0.3
+"""A change of the music intensity quantile since the run began this large asks for
+another move (the streaming path has no structure analysis: an intensity change is its
+segment boundary)."""
+MIN_RUN_BEATS: int = 4
+"""A run is not left for an intensity change before it has played this many beats."""
+RUNWAY_KEYS: int = 8
+"""A jump prefers a node with at least this many key-poses left in its clip ..."""
+RUNWAY_COST: float = 0.3
+"""... costing this much more for a node with none left (linearly in between)."""
+SKATE_WEIGHT: float = 1.0
+"""Cost of a jump to a clip per share of its frames in which a planted foot slides
+(:func:`offline.metrics.foot_skating_ratio` of the clip as it is): motion capture whose
+feet slide (the CMU salsa, 0.43 on average; the procedural moves 0.05) is chosen less,
+as the offline synthesis, whose rhythm score favours clean stops, chooses it less."""
 _UP = 1  # y is up in the file axes
 
 
@@ -156,13 +169,33 @@ class Move:
             return self.c0_s + (self.pivot_c - self.c0_s) * (t_s - self.start_s) / span
         return self.c0_s + self.stretch * (t_s - self.start_s)
 
-    def as_event(self) -> dict[str, object]:
-        """The ``--events`` record of this move (DESIGN.md §5)."""
+    def as_event(self, clip_name: str, *, final: bool = False) -> dict[str, object]:
+        """The ``--events`` record of this move (DESIGN.md §5).
+
+        ``type`` is ``"segment"`` when it is committed (``end_s`` provisional: the next beat
+        retimes it) and ``"keypose"`` when its closing key-pose is played (``t_s`` is then
+        the final ``end_s``; ``start_s`` and the clip span are final too). The clip is
+        named by its file name in the library (``clip``) and by index (``clip_index``).
+        """
+        if final:
+            return {
+                "type": "keypose",
+                "t_s": round(self.end_s, 4),
+                "index": self.index,
+                "start_s": round(self.start_s, 4),
+                "clip": clip_name,
+                "clip_index": self.clip,
+                "clip_start_s": round(self.c0_s, 4),
+                "clip_end_s": round(self.c1_s, 4),
+                "kind": self.kind,
+            }
         return {
             "type": "segment",
             "t_s": round(self.start_s, 4),
             "end_s": round(self.end_s, 4),
-            "clip": self.clip,
+            "index": self.index,
+            "clip": clip_name,
+            "clip_index": self.clip,
             "clip_start_s": round(self.c0_s, 4),
             "clip_end_s": round(self.c1_s, 4),
             "stretch": round(self.stretch, 4),
@@ -215,6 +248,11 @@ class Picker:
         self._next = np.where(same_next, np.arange(n) + 1, -1)
         t = graph.node_time_s
         self._gap = np.where(same_next, np.roll(t, -1) - t, np.inf)  # to the next key-pose [s]
+        # key-poses left in the clip after each node
+        left = np.zeros(n, dtype=np.int64)
+        for i in range(n - 2, -1, -1):
+            left[i] = left[i + 1] + 1 if same_next[i] else 0
+        self._left = left
         # to the key-pose `span` ahead in the same clip [s], per span 1..MAX_SPAN
         spans = [self._gap]
         for k in range(2, MAX_SPAN + 1):
@@ -234,6 +272,15 @@ class Picker:
                 inten[pos + k - 1] = inten[pos + k - 2] if k > 1 else 0.0
             pos += k
         self._intensity = inten
+        from offline.metrics import foot_skating_ratio
+
+        skate = []
+        for c in db.clips:
+            try:
+                skate.append(foot_skating_ratio(c.motion) if c.motion.n_frames > 2 else 0.0)
+            except DanceError:  # a skeleton without recognisable feet
+                skate.append(0.0)
+        self._skate = SKATE_WEIGHT * np.asarray(skate)
         self._usable = usable[nc] & same_next
         self._edges = (graph.pose >= POSE_MIN) & (graph.move >= MOVE_MIN)
         np.fill_diagonal(self._edges, False)
@@ -257,8 +304,13 @@ class Picker:
         self._played: deque[tuple[float, int]] = deque()
         self._clip_log: deque[tuple[float, float, int]] = deque()  # (start, end, clip) [s]
         self._run: tuple[int, float] | None = None  # (move, start [s]) of the current run
+        self._phrase: tuple[float, float] = (0.0, 0.5)  # (start [s], music quantile) of the
+        # clip playing on without a jump
         self._music_history: list[float] = []
         self.fallbacks: dict[str, int] = {}
+        self.reasons: dict[str, int] = {}
+        """Why the picker left a clip, per reason (``end``: no next key-pose fits; see
+        :meth:`_leave_reason`)."""
 
     @property
     def plan_end_s(self) -> float:
@@ -303,6 +355,44 @@ class Picker:
         # per clip: the cost of its move
         return usage[self._move_of], run[:, self._move_of]
 
+    def _continuation(self, node: int, period_s: float) -> tuple[int, float, int] | None:
+        """(beats, stretch, span) to play on from ``node`` in its clip, or None: the next
+        key-pose (or one of the next :data:`MAX_SPAN`) one or two beats away at a stretch
+        within [:data:`WIDE_MIN`, :data:`WIDE_MAX`], the one nearest Eq. 22's range."""
+        if not self._usable[node]:
+            return None
+        best: tuple[int, float, int] | None = None
+        best_cost = np.inf
+        for span in range(1, MAX_SPAN + 1):
+            for beats in (1, 2):
+                s = float(self._span_gap[span - 1, node]) / (beats * period_s)
+                if not WIDE_MIN <= s <= WIDE_MAX:
+                    continue
+                outside = max(np.log(s / STRETCH_MAX), np.log(STRETCH_MIN / s), 0.0)
+                cost = (
+                    STRETCH_WEIGHT * abs(np.log(s))
+                    + OUTSIDE_WEIGHT * outside
+                    + SPAN_COST * (span - 1)
+                    + (0.1 if beats == 2 else 0.0)
+                )
+                if cost < best_cost:
+                    best_cost, best = cost, (beats, s, span)
+        return best
+
+    def _leave_reason(
+        self, node: int, beats: int, period_s: float, quantile: float, start_s: float
+    ) -> str | None:
+        """Why the clip that plays on from ``node`` should be left at ``start_s``, or None."""
+        if node in self._recent(start_s):
+            return "repeat"  # the clip would loop back onto a stretch played moments ago
+        since, q0 = self._phrase
+        if start_s + beats * period_s - since > MAX_RUN_S:
+            return "run"
+        played_beats = (start_s - since) / max(period_s, 1e-9)
+        if abs(quantile - q0) >= CHANGE_Q and played_beats >= MIN_RUN_BEATS - 0.5:
+            return "change"
+        return None
+
     def _choose(
         self,
         node: int | None,
@@ -313,34 +403,50 @@ class Picker:
     ) -> tuple[int, int, float, str, int]:
         """(start node, beats, stretch, kind, span) of the next move from closing node ``node``.
 
+        Phrases first: the clip plays on whenever its next key-pose fits the next beat
+        (:meth:`_continuation`) and nothing asks to leave it (:meth:`_leave_reason`: the
+        repeat rule, :data:`MAX_RUN_S`, an intensity change of :data:`CHANGE_Q`). Else an
+        edge of the graph (pose and velocity close, Eq. 23-24) to the node whose next
+        key-pose fits best, nearest in intensity, least used, with a long run ahead
+        (:data:`RUNWAY_KEYS`); with no edge, the clip plays on after all.
+
         ``span`` is how many key-pose intervals the move plays (the key-poses inside it fall
         between the beats; dense clips, such as motion capture with 2-3 key-poses a
         second, fit slow beats this way).
         """
-        recent = self._recent(now_s)
-        usage, run = self._clip_costs(now_s if start_s is None else start_s, period_s)
+        at_s = now_s if start_s is None else start_s
+        cont = self._continuation(node, period_s) if node is not None else None
+        if cont is not None:
+            assert node is not None
+            beats_c, s_c, span_c = cont
+            reason = self._leave_reason(node, beats_c, period_s, quantile, at_s)
+            if reason is None:
+                return node, beats_c, s_c, "continue", span_c
+        else:
+            reason = "end" if node is not None else "start"
+        self.reasons[reason] = self.reasons.get(reason, 0) + 1
+        recent = self._recent(at_s)
+        usage, run = self._clip_costs(at_s, period_s)
         if node is None:
             cands = np.flatnonzero(self._usable)
-            kinds = np.full(cands.size, 1)  # jump-like start
         else:
-            nxt_ok = self._usable[node]
-            row = self._edges[node] & self._usable
-            cands = np.flatnonzero(row)
-            kinds = np.ones(cands.size, dtype=int)
-            if nxt_ok:
-                cands = np.concatenate([[node], cands])
-                kinds = np.concatenate([[0], kinds])
+            cands = np.flatnonzero(self._edges[node] & self._usable)
         if cands.size == 0:
+            if cont is not None:
+                assert node is not None
+                return node, cont[0], cont[1], "continue", cont[2]
             assert node is not None
-            # a dead end with no edge: the most similar posture anywhere
+            # a dead end with no edge: the most similar posture anywhere, not a repeat
             sim = np.where(self._usable, self.graph.pose[node], -np.inf)
-            nearest = int(np.argmax(sim))
+            fresh = np.where(np.isin(np.arange(sim.size), list(recent)), -np.inf, sim)
+            nearest = int(np.argmax(fresh if np.isfinite(fresh).any() else sim))
             return nearest, 1, float(self._gap[nearest] / period_s), "nearest", 1
         gap = self._gap[cands]
         clip_of = self.graph.node_clip[cands]
+        is_recent = np.isin(cands, list(recent))
+        runway = RUNWAY_COST * np.clip(1.0 - self._left[cands] / RUNWAY_KEYS, 0.0, 1.0)
         best_cost = np.inf
         best: tuple[int, int, float, str, int] = (int(cands[0]), 1, 1.0, "jump", 1)
-        is_recent = np.isin(cands, list(recent))
         for span, beats in ((k, b) for k in range(1, MAX_SPAN + 1) for b in (1, 2)):
             s = self._span_gap[span - 1, cands] / (beats * period_s)
             ok = (s >= WIDE_MIN) & (s <= WIDE_MAX)
@@ -350,29 +456,37 @@ class Picker:
                 np.abs(self._quantile[cands] - quantile)
                 + STRETCH_WEIGHT * np.abs(np.log(s))
                 + OUTSIDE_WEIGHT * outside
-                + np.where(kinds == 0, -CONTINUE_BONUS, 0.0)
                 + np.where(is_recent, 1.0, 0.0)
                 + (0.1 if beats == 2 else 0.0)
                 + SPAN_COST * (span - 1)
                 + usage[clip_of]
                 + run[beats - 1, clip_of]
+                + runway
+                + self._skate[clip_of]
             )
             cost = np.where(ok, cost, np.inf)
             i = int(np.argmin(cost))
             if cost[i] < best_cost:
                 best_cost = float(cost[i])
-                kind = "continue" if kinds[i] == 0 else "jump"
-                best = (int(cands[i]), beats, float(s[i]), kind, span)
+                best = (int(cands[i]), beats, float(s[i]), "jump", span)
         if np.isfinite(best_cost):
+            if cont is not None and node is not None and node in recent and best[0] in recent:
+                # every way out repeats too: playing on is no worse and needs no seam
+                return node, cont[0], cont[1], "continue", cont[2]
             return best
-        # nothing within [0.9, 1.1]: the nearest stretch (a tempo far from the library's)
-        s1 = gap / period_s
-        s2 = gap / (2 * period_s)
-        d1, d2 = np.abs(np.log(s1)), np.abs(np.log(s2))
+        if cont is not None:
+            assert node is not None
+            return node, cont[0], cont[1], "continue", cont[2]
+        # nothing within the stretch range: the nearest stretch (a tempo far from the
+        # library's), among the nodes not played in the last REPEAT_S where there are any
+        pool = ~is_recent if (~is_recent).any() else np.ones(cands.size, dtype=bool)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d1 = np.where(pool, np.abs(np.log(gap / period_s)), np.inf)
+            d2 = np.where(pool, np.abs(np.log(gap / (2 * period_s))), np.inf)
         i1, i2 = int(np.argmin(d1)), int(np.argmin(d2))
         if d1[i1] <= d2[i2]:
-            return int(cands[i1]), 1, float(s1[i1]), "stretch", 1
-        return int(cands[i2]), 2, float(s2[i2]), "stretch", 1
+            return int(cands[i1]), 1, float(gap[i1] / period_s), "stretch", 1
+        return int(cands[i2]), 2, float(gap[i2] / (2 * period_s)), "stretch", 1
 
     def _placement(
         self, prev: Move | None, clip: int, c0_s: float, at_s: float
@@ -449,6 +563,8 @@ class Picker:
         move_id = int(self._move_of[clip])
         if self._run is None or self._run[0] != move_id:
             self._run = (move_id, start_s)
+        if jump:
+            self._phrase = (start_s, quantile)
         self.fallbacks[kind] = self.fallbacks.get(kind, 0) + 1
         self._forget(now_s)
         return move

@@ -176,6 +176,7 @@ def run_session(
     """
     sr = source.samplerate
     ring = source.ring
+    names = [c.name for c in picker.db.clips]
     analyzer = StreamAnalyzer(sr)
     stats = SessionStats(rss_start_mb=rss_mb())
     chunk = np.zeros((max(1, round(sr * 0.25)), ring.channels), dtype=np.float32)
@@ -229,7 +230,7 @@ def run_session(
                     stats.pick_costs_s.append(time.perf_counter() - t1)
                 if move is not None:
                     stats.moves += 1
-                    events.write(move.as_event())
+                    events.write(move.as_event(names[move.clip]))
                 if status is not None:
                     status.beats_s = (*status.beats_s[-31:], beat.t_s)
                     status.tempo_bpm = beat.bpm
@@ -240,14 +241,7 @@ def run_session(
             if move.index > emitted_keyposes and move.end_s <= now:
                 emitted_keyposes = move.index
                 stats.keyposes += 1
-                events.write(
-                    {
-                        "type": "keypose",
-                        "t_s": round(move.end_s, 4),
-                        "clip": move.clip,
-                        "kind": move.kind,
-                    }
-                )
+                events.write(move.as_event(names[move.clip], final=True))
 
     source.start()
     try:
@@ -265,7 +259,7 @@ def run_session(
             if picker.plan_end_s < now + 0.05:
                 for move in picker.extend_idle(now, IDLE_HORIZON_S):
                     stats.moves += 1
-                    events.write(move.as_event())
+                    events.write(move.as_event(names[move.clip]))
             report_keyposes(now)
             if on_frame is not None:
                 on_frame(now)

@@ -9,7 +9,14 @@ import pytest
 
 from offline.motion.database import MotionDatabase
 from offline.synthesis.graph import build_graph
-from realtime_dance.picker import REPEAT_S, STRETCH_MAX, STRETCH_MIN, Picker
+from realtime_dance.picker import (
+    REPEAT_S,
+    STRETCH_MAX,
+    STRETCH_MIN,
+    WIDE_MAX,
+    WIDE_MIN,
+    Picker,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 LEAD_S = 0.3
@@ -53,7 +60,9 @@ def test_every_key_pose_lands_on_a_beat(library: tuple) -> None:
     assert len(regular) >= 0.8 * len(closed)
     for m in regular:
         s = (m.c1_s - m.c0_s) / (m.beats * 0.5)
-        assert STRETCH_MIN - 1e-6 <= s <= STRETCH_MAX + 1e-6
+        # a jump keeps Eq. 22's range; playing a phrase on may stretch a little further
+        lo, hi = (STRETCH_MIN, STRETCH_MAX) if m.kind == "jump" else (WIDE_MIN, WIDE_MAX)
+        assert lo - 1e-6 <= s <= hi + 1e-6, (m.kind, s)
 
 
 def test_no_immediate_repeats(library: tuple) -> None:
