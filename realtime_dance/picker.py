@@ -48,9 +48,16 @@ import numpy as np
 
 from offline.errors import DanceError
 from offline.motion.database import MotionDatabase, move_name
-from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul, quat_slerp
+from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul
 from offline.synthesis.candidates import STRETCHES
 from offline.synthesis.graph import MOVE_MIN, POSE_MIN, MotionGraph
+from offline.synthesis.transitions import (
+    from_chart,
+    seam_chart,
+    seam_jump,
+    seam_offsets,
+    to_chart,
+)
 
 STRETCH_MIN: float = float(STRETCHES[0])
 """Slowest stretch of a move (clip seconds per music second), as Eq. 22's range."""
@@ -60,14 +67,15 @@ RETIME_MIN: float = 0.5
 RETIME_MAX: float = 2.0
 REPEAT_S: float = 8.0
 """A node played within this many seconds is not chosen again (unless nothing else fits)."""
-BLEND_S: float = 0.2
-"""Shortest C2 blend after a jump between clips [s] ..."""
-BLEND_PEAK_DEG_S: float = 900.0
-"""... made longer where the two poses differ so much that a joint would turn faster than
-this at the blend's steepest (15 degrees a frame at 60 fps; the quintic's peak rate is
-1.875 times its mean) ..."""
-BLEND_MAX_S: float = 0.4
-"""... but no longer than this [s], nor than 60 % of the move it blends into."""
+SEAM_S: float = 0.25
+"""Each side of a jump's seam over which its offset blend runs [s] (the offline
+synthesis's ``blend_s``); the side before the seam is what is not yet drawn when the jump
+is committed (the beat's lead, less :data:`SEAM_MARGIN_S`), the side after at most 60 %
+of the move."""
+SEAM_MARGIN_S: float = 1.0 / 60.0
+"""Time kept between the commit and the first frame the seam may change [s] (a frame)."""
+SEAM_DT: float = 1.0 / 120.0
+"""Sample step of the poses either side of a seam when its jump is fitted [s]."""
 STRETCH_WEIGHT: float = 2.0
 """Cost per unit of |log stretch| in the choice (against |quantile difference| of intensity)."""
 HISTORY_S: float = 12.0
@@ -112,6 +120,42 @@ as the offline synthesis, whose rhythm score favours clean stops, chooses it les
 _UP = 1  # y is up in the file axes
 
 
+@dataclass(frozen=True)
+class Seam:
+    """A jump's offset blend (``offline.synthesis.transitions.seam_offsets``), planned when
+    the jump is committed.
+
+    Attributes
+    ----------
+    ref : np.ndarray [shape=(J, 4)]
+        Centre of the rotation chart (the seam's midpoint pose).
+    rot_jump, root_jump : tuple of np.ndarray
+        (value, velocity, acceleration) of the jump of the rotations in the chart (J, 3)
+        [rad, rad/s, rad/s^2] and of the placed root (3,) [m, m/s, m/s^2].
+    before_s, after_s : float [s]
+        Window either side of the seam.
+    share_before : float in [0, 1]
+        Share of the jump the outgoing side takes.
+    """
+
+    ref: np.ndarray
+    rot_jump: tuple[np.ndarray, np.ndarray, np.ndarray]
+    root_jump: tuple[np.ndarray, np.ndarray, np.ndarray]
+    before_s: float
+    after_s: float
+    share_before: float
+
+    def apply(
+        self, root: np.ndarray, rot: np.ndarray, tau_s: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The pose ``tau_s`` from the seam with its offset added (root (3,), rotations (J, 4))."""
+        t = np.array([tau_s])
+        off_rot = seam_offsets(self.rot_jump, t, self.before_s, self.after_s, self.share_before)
+        off_root = seam_offsets(self.root_jump, t, self.before_s, self.after_s, self.share_before)
+        x = to_chart(self.ref, rot) + off_rot[0]
+        return root + off_root[0], from_chart(self.ref, x)
+
+
 @dataclass
 class Move:
     """One committed piece of the plan: music ``[start_s, end_s]`` shows clip ``[c0, c1]``.
@@ -132,6 +176,8 @@ class Move:
     committed_at_s : float [s]
     blend_from : int or None
         Index (in :attr:`Picker.moves` numbering) of the move a jump blends out of.
+    seam : Seam or None
+        The offset blend of a jump, around ``start_s``.
     place : (np.ndarray, np.ndarray, np.ndarray)
         Root placement: yaw quaternion (4,), clip origin (3,), world origin (3,) [m].
     """
@@ -149,7 +195,7 @@ class Move:
     place: tuple[np.ndarray, np.ndarray, np.ndarray]
     index: int = 0
     beats_left: int = 1
-    blend_s: float = BLEND_S
+    seam: Seam | None = None
     # retiming: music time `pivot_s` shows clip time `pivot_c`; before it the original map
     pivot_s: float | None = None
     pivot_c: float = 0.0
@@ -213,11 +259,6 @@ def _yaw_quat(angle: float) -> np.ndarray:
     return np.array([0.0, np.sin(0.5 * angle), 0.0, np.cos(0.5 * angle)])
 
 
-def _smoothstep5(u: float) -> float:
-    u = min(1.0, max(0.0, u))
-    return u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
-
-
 class Picker:
     """Plans the dance one beat ahead from a library and its motion graph.
 
@@ -240,6 +281,13 @@ class Picker:
         self._n_moves = len(moves)
         first = db.clips[0].motion.skeleton
         self.skeleton: Skeleton = first
+        from offline.motion.body import map_skeleton
+
+        try:
+            body = map_skeleton(first)
+            self._ankles = [body.joints[f"{side}_ankle"] for side in ("left", "right")]
+        except (DanceError, KeyError):  # no recognisable legs: place by the root alone
+            self._ankles = []
         usable = np.array([c.motion.skeleton.names == first.names for c in db.clips])
         nc = graph.node_clip
         n = nc.size
@@ -501,8 +549,27 @@ class Picker:
             return _yaw_quat(0.0), root_c, origin_w
         root_w, q_w = self._root_of(prev, at_s)
         turn = _yaw(q_w) - _yaw(q_c)
+        yaw = _yaw_quat(turn)
         origin_w = root_w.copy()
-        return _yaw_quat(turn), root_c, origin_w
+        if self._ankles:
+            # stand on the foot that carries the weight: the lower ankle of the outgoing
+            # pose stays where it is, and the root moves instead (the seam's offset blend
+            # carries the root across; to first order the planted foot does not slide)
+            feet_w = self._joint_points(*self._pose_of(prev, at_s), self._ankles)
+            side = int(np.argmin(feet_w[:, _UP]))
+            placed_root = origin_w + quat_apply(yaw, root_c - root_c)
+            rot_c = one.rotations[0].copy()
+            rot_c[0] = quat_mul(yaw, rot_c[0])
+            feet_c = self._joint_points(placed_root, rot_c, self._ankles)
+            shift = feet_w[side] - feet_c[side]
+            shift[_UP] = 0.0
+            origin_w = origin_w + shift
+        return yaw, root_c, origin_w
+
+    def _joint_points(self, root: np.ndarray, rot: np.ndarray, joints: list[int]) -> np.ndarray:
+        """World positions (len(joints), 3) [m] of some joints of one pose."""
+        one = Motion(self.skeleton, 1.0, root[None, :], rot[None, :, :])
+        return one.global_transforms()[1][0, joints]
 
     def _root_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Placed root position (3,) and root rotation (4,) of ``move`` at music time ``t_s``."""
@@ -555,7 +622,7 @@ class Picker:
             beats_left=beats,
         )
         if prev is not None and jump:
-            move.blend_s = self._blend_length(prev, move)
+            move.seam = self._plan_seam(prev, move, now_s)
         self._count += 1
         self.moves.append(move)
         self._played.append((start_s, start))
@@ -659,15 +726,6 @@ class Picker:
         return out
 
     # ------------------------------------------------------------------ poses
-    def _move_at(self, t_s: float) -> Move | None:
-        view = self.view  # one snapshot: the analysis thread may publish a new one
-        found = None
-        for m in reversed(view):
-            if m.start_s <= t_s:
-                found = m
-                break
-        return found if found is not None else (view[0] if view else None)
-
     def _pose_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         motion = self.db.clips[move.clip].motion
         c = float(np.clip(move.clip_time(t_s), 0.0, motion.duration_s))
@@ -679,32 +737,60 @@ class Picker:
         rot[0] = quat_mul(yaw, rot[0])
         return root, rot
 
-    def _blend_length(self, prev: Move, move: Move) -> float:
-        """How long to blend from ``prev`` into ``move`` [s]: :data:`BLEND_S`, longer for
-        poses far apart (:data:`BLEND_PEAK_DEG_S`, :data:`BLEND_MAX_S`)."""
-        _, rot_p = self._pose_of(prev, move.start_s)
-        _, rot = self._pose_of(move, move.start_s)
-        dot = np.abs(np.sum(rot_p[1:] * rot[1:], axis=-1)).clip(0.0, 1.0)
-        apart_deg = float(np.degrees(2.0 * np.arccos(dot)).max(initial=0.0))
-        longest = min(BLEND_MAX_S, 0.6 * (move.end_s - move.start_s))
-        return float(np.clip(1.875 * apart_deg / BLEND_PEAK_DEG_S, BLEND_S, max(longest, BLEND_S)))
+    def _plan_seam(self, prev: Move, move: Move, now_s: float) -> Seam:
+        """The offset blend from ``prev`` into ``move`` around ``move.start_s`` (see
+        :data:`SEAM_S`): the jump of the poses either side, fitted over
+        ``offline.synthesis.transitions.JUMP_FIT_S``, is shared by the two windows."""
+        from offline.synthesis.transitions import JUMP_FIT_S
+
+        s0 = move.start_s
+        k = max(3, round(JUMP_FIT_S / SEAM_DT))
+        ta = s0 + (np.arange(-k, 0) + 0.5) * SEAM_DT
+        tb = s0 + (np.arange(k) + 0.5) * SEAM_DT
+        poses_a = [self._pose_of(prev, float(t)) for t in ta]
+        poses_b = [self._pose_of(move, float(t)) for t in tb]
+        root_a = np.array([p[0] for p in poses_a])
+        root_b = np.array([p[0] for p in poses_b])
+        ref, xa, xb = seam_chart(
+            np.array([p[1] for p in poses_a]), np.array([p[1] for p in poses_b])
+        )
+        before = float(np.clip(s0 - now_s - SEAM_MARGIN_S, 0.0, SEAM_S))
+        after = float(min(SEAM_S, 0.6 * (move.end_s - move.start_s)))
+        share = before / (before + after) if before + after > 0 else 0.0
+        return Seam(
+            ref=ref,
+            rot_jump=seam_jump(xa, xb, SEAM_DT),
+            root_jump=seam_jump(root_a, root_b, SEAM_DT),
+            before_s=before,
+            after_s=after,
+            share_before=share,
+        )
 
     def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray] | None:
         """The planned pose at music time ``t_s``: root position (3,) [m], rotations (J, 4).
 
-        None before anything is planned.
+        The move playing at ``t_s``, with the offset blend of a seam it is inside: its own
+        (after a jump into it) or the next move's (before a jump out of it). Before the first
+        move, its first pose; None before anything is planned.
         """
-        move = self._move_at(t_s)
-        if move is None:
+        view = self.view  # one snapshot: the analysis thread may publish a new one
+        if not view:
             return None
+        t_s = max(t_s, view[0].start_s)  # before the first move: its first pose, held
+        i = 0
+        for k in range(len(view) - 1, -1, -1):
+            if view[k].start_s <= t_s:
+                i = k
+                break
+        move = view[i]
         root, rot = self._pose_of(move, t_s)
-        if move.blend_from is not None and t_s < move.start_s + move.blend_s:
-            prev = next((m for m in self.view if m.index == move.blend_from), None)
-            if prev is not None:
-                w = _smoothstep5((t_s - move.start_s) / move.blend_s)
-                root_p, rot_p = self._pose_of(prev, t_s)
-                root = (1.0 - w) * root_p + w * root
-                rot = quat_slerp(rot_p, rot, np.full(rot.shape[0], w))
+        seam = move.seam
+        if seam is not None and 0.0 <= t_s - move.start_s < seam.after_s:
+            root, rot = seam.apply(root, rot, t_s - move.start_s)
+        if i + 1 < len(view):
+            nxt = view[i + 1]
+            if nxt.seam is not None and 0.0 < nxt.start_s - t_s <= nxt.seam.before_s:
+                root, rot = nxt.seam.apply(root, rot, t_s - nxt.start_s)
         return root, rot
 
     def sample_motion(self, times_s: np.ndarray, fps: float) -> Motion:

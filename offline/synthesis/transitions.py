@@ -354,6 +354,67 @@ def _seam_jump(
     return j[0], j[1], j[2]
 
 
+def seam_offsets(
+    jump: tuple[np.ndarray, np.ndarray, np.ndarray],
+    t_s: np.ndarray,
+    before_s: float,
+    after_s: float,
+    share_before: float,
+) -> np.ndarray:
+    """The offsets that cancel a seam's jump, at times ``t_s`` (n,) from the seam [s].
+
+    ``jump`` is (value, velocity, acceleration) of the jump (incoming minus outgoing) of
+    some channels (...), as :func:`seam_jump` gives it: ``J(t) = J0 + J1 t + J2 t^2 / 2``.
+    Before the seam (``t < 0``) the outgoing side gets ``+w J(t) g(-t / before_s)``, after
+    it the incoming side ``-(1 - w) J(t) g(t / after_s)``, with ``g = 1 - min_jerk`` and
+    ``w = share_before``; zero outside the windows. The sum is C2 at the seam and at both
+    window edges, and each side's own motion (its stops) shows through. This is the one
+    transition of both paths: :func:`join_pieces` (offline) and the streaming picker
+    (``realtime_dance.picker``), which plans it when it commits a jump.
+
+    Returns
+    -------
+    np.ndarray [shape=(n, ...)]
+    """
+    j0, j1, j2 = jump
+    t = np.asarray(t_s, dtype=np.float64)
+    shape = (-1,) + (1,) * j0.ndim
+    tt = t.reshape(shape)
+    value = j0 + j1 * tt + 0.5 * j2 * tt * tt
+    g = np.zeros(t.shape)
+    before, after = t < 0, t >= 0
+    if before_s > 0:
+        g[before] = share_before * (1.0 - _min_jerk(-t[before] / before_s))
+    if after_s > 0:
+        g[after] = (share_before - 1.0) * (1.0 - _min_jerk(t[after] / after_s))
+    return g.reshape(shape) * value
+
+
+def seam_jump(
+    xa: np.ndarray, xb: np.ndarray, dt: float, fit_s: float = JUMP_FIT_S
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The jump at a seam in value, velocity and acceleration (see :func:`_seam_jump`)."""
+    return _seam_jump(xa, xb, dt, fit_s)
+
+
+def seam_chart(qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rotations either side of a seam in one local chart (see :func:`_seam_chart`)."""
+    return _seam_chart(qa, qb)
+
+
+def to_chart(ref: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., J, 3) of rotations ``q`` (..., J, 4) in the chart around
+    ``ref`` (J, 4), on the hemisphere of the chart's centre (the pose near a seam)."""
+    rel = quat_mul(_conj(ref), q)
+    rel = rel * np.where(rel[..., 3:4] < 0, -1.0, 1.0)
+    return _log(rel)
+
+
+def from_chart(ref: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Rotations (..., J, 4) of rotation vectors ``x`` in the chart around ``ref`` (J, 4)."""
+    return quat_mul(ref, _exp(x))
+
+
 def _offset_seam(
     out_root: np.ndarray,
     out_rot: np.ndarray,
@@ -366,12 +427,10 @@ def _offset_seam(
 ) -> tuple[int, int]:
     """Cancel the seam's jump by smooth offsets added to both pieces; returns the window ends.
 
-    The jump of each channel at the seam (half a frame after ``a``'s last frame), in value,
-    velocity and acceleration, is the quadratic ``J(t) = J0 + J1 t + J2 t^2 / 2``; the
-    outgoing side gets ``+w J(t) g(|t| / T_a)``, the incoming side ``-(1 - w) J(t) g(t / T_b)``
-    with ``g = 1 - min_jerk`` and ``w`` the outgoing side's share by window length (1/2 for
-    equal windows), so the sum is C2 at the seam and at both window edges, and each piece's
-    own motion (its stops) shows through the window."""
+    The jump of each channel at the seam (half a frame after ``a``'s last frame) is fitted
+    by :func:`_seam_jump` and cancelled by :func:`seam_offsets` over ``h_a`` frames before
+    and ``h_b`` frames after, each side taking its share by window length (1/2 for equal
+    windows; all of it if the other side has a single frame)."""
     fps = a.fps
     dt = 1.0 / fps
     na = a.n_frames
@@ -385,22 +444,14 @@ def _offset_seam(
     # times of the window frames from the seam [s]; the seam is half a frame before b[0]
     ta = (np.arange(na - h_a, na) - na + 0.5) * dt
     tb = (np.arange(h_b) + 0.5) * dt
-    ga = 1.0 - _min_jerk(-ta / max((h_a - 0.5) * dt, 1e-12)) if h_a > 1 else np.zeros(h_a)
-    gb = 1.0 - _min_jerk(tb / max((h_b - 0.5) * dt, 1e-12)) if h_b > 1 else np.zeros(h_b)
-    # each side takes its share of the jump by its window's length (all of it if the other
-    # side has a single frame)
+    before_s = (h_a - 0.5) * dt if h_a > 1 else 0.0
+    after_s = (h_b - 0.5) * dt if h_b > 1 else 0.0
     share_a = (h_a - 1) / (h_a + h_b - 2)
 
     def offsets(xa_: np.ndarray, xb_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        j0, j1, j2 = _seam_jump(xa_, xb_, dt, JUMP_FIT_S)
-        shape = (-1,) + (1,) * j0.ndim
-
-        def jump(t: np.ndarray) -> np.ndarray:
-            t = t.reshape(shape)
-            return j0 + j1 * t + 0.5 * j2 * t * t
-
-        off_a = share_a * ga.reshape(shape) * jump(ta)
-        off_b = (share_a - 1.0) * gb.reshape(shape) * jump(tb)
+        jump = _seam_jump(xa_, xb_, dt, JUMP_FIT_S)
+        off_a = seam_offsets(jump, ta, before_s, after_s, share_a)
+        off_b = seam_offsets(jump, tb, before_s, after_s, share_a)
         return xa_[xa_.shape[0] - h_a :] + off_a, xb_[:h_b] + off_b
 
     ref, xa, xb = _seam_chart(a.rotations[lo_a:], b.rotations[:hi_b])
