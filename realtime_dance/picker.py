@@ -117,6 +117,23 @@ SKATE_WEIGHT: float = 1.0
 (:func:`offline.metrics.foot_skating_ratio` of the clip as it is): motion capture whose
 feet slide (the CMU salsa, 0.43 on average; the procedural moves 0.05) is chosen less,
 as the offline synthesis, whose rhythm score favours clean stops, chooses it less."""
+REST_S: float = 0.5
+"""Longest time the dancer takes to settle into a standing pose when the music stops [s]
+(at most a beat)."""
+REST_HOLD_S: float = 3600.0
+"""Provisional length of a rest [s]: it lasts until a beat is published again."""
+STAND_FOOT_M: float = 0.04
+"""A standing pose has both ankles within this height of the clip's lowest [m] ..."""
+STAND_WIDTH_M: float = 0.45
+"""... and no more than this far apart horizontally [m]."""
+BREATH_PERIOD_S: float = 4.0
+"""While resting: a breath every this many seconds ..."""
+BREATH_DEG: float = 1.5
+"""... bending the chest this far forward and back [degrees] ..."""
+SHIFT_PERIOD_S: float = 7.0
+"""... and the weight shifted from foot to foot this slowly [s] ..."""
+SHIFT_M: float = 0.012
+"""... by this much [m] (the root only: the feet do not move)."""
 _UP = 1  # y is up in the file axes
 
 
@@ -286,8 +303,10 @@ class Picker:
         try:
             body = map_skeleton(first)
             self._ankles = [body.joints[f"{side}_ankle"] for side in ("left", "right")]
+            self._chest: int | None = body.joints.get("chest")
         except (DanceError, KeyError):  # no recognisable legs: place by the root alone
             self._ankles = []
+            self._chest = None
         usable = np.array([c.motion.skeleton.names == first.names for c in db.clips])
         nc = graph.node_clip
         n = nc.size
@@ -330,6 +349,7 @@ class Picker:
                 skate.append(0.0)
         self._skate = SKATE_WEIGHT * np.asarray(skate)
         self._usable = usable[nc] & same_next
+        self._standing = self._standing_nodes(db, graph, usable)
         self._edges = (graph.pose >= POSE_MIN) & (graph.move >= MOVE_MIN)
         np.fill_diagonal(self._edges, False)
         sorted_int = np.sort(inten[self._usable]) if self._usable.any() else np.sort(inten)
@@ -341,6 +361,29 @@ class Picker:
                 "move between; add longer or livelier clips"
             )
         self.reset()
+
+    def _standing_nodes(
+        self, db: MotionDatabase, graph: MotionGraph, usable: np.ndarray
+    ) -> np.ndarray:
+        """Per node: is its pose standing on both feet (:data:`STAND_FOOT_M`,
+        :data:`STAND_WIDTH_M`)? Without recognisable feet, every usable node is."""
+        nc, t = graph.node_clip, graph.node_time_s
+        out = np.zeros(nc.size, dtype=bool)
+        if not self._ankles:
+            return usable[nc].copy()
+        for c, clip in enumerate(db.clips):
+            idx = np.flatnonzero(nc == c)
+            if idx.size == 0 or not usable[c]:
+                continue
+            m = clip.motion
+            everywhere = m.global_transforms()[1][:, self._ankles]  # (T, 2, 3)
+            floor = float(np.percentile(everywhere[..., _UP], 2))
+            at = m.sample(t[idx]).global_transforms()[1][:, self._ankles]  # (k, 2, 3)
+            low = np.all(at[..., _UP] - floor <= STAND_FOOT_M, axis=1)
+            apart = at[:, 0] - at[:, 1]
+            apart[:, _UP] = 0.0
+            out[idx] = low & (np.linalg.norm(apart, axis=1) <= STAND_WIDTH_M)
+        return out
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -621,7 +664,7 @@ class Picker:
             index=self._count,
             beats_left=beats,
         )
-        if prev is not None and jump:
+        if prev is not None and (jump or prev.kind == "rest"):
             move.seam = self._plan_seam(prev, move, now_s)
         self._count += 1
         self.moves.append(move)
@@ -705,6 +748,10 @@ class Picker:
         if not self.moves:
             return self._commit(beat_s, period_s, quantile, now_s)
         last = self.moves[-1]
+        if last.kind == "rest":
+            # sound again: the rest ends on this beat, and the dance plays on from its pose
+            self.moves[-1] = replace(last, end_s=max(beat_s, last.start_s + 1e-3))
+            return self._commit(self.moves[-1].end_s, period_s, quantile, now_s)
         if last.beats_left > 1 and last.end_s > beat_s + 0.5 * period_s:
             # the middle beat of a half-time move: keep its end one period later
             self._retime(beat_s + period_s, now_s, beats_left=last.beats_left - 1)
@@ -725,6 +772,53 @@ class Picker:
             self.view = tuple(self.moves)
         return out
 
+    @property
+    def resting(self) -> bool:
+        """Whether the dancer is resting (settled after the music stopped)."""
+        return bool(self.moves) and self.moves[-1].kind == "rest"
+
+    def settle(self, now_s: float, period_s: float) -> Move | None:
+        """The music stopped: settle from ``now_s`` into a standing pose and wait there.
+
+        The standing pose (both feet down, :meth:`_standing_nodes`) most like the pose
+        playing, reached by the seam's offset blend within a beat (at most
+        :data:`REST_S`); moves planned after ``now_s`` are dropped. The rest lasts until
+        the next :meth:`on_beat`, which plays on from it. While resting the dancer
+        breathes and shifts its weight (:data:`BREATH_DEG`, :data:`SHIFT_M`). Returns the
+        rest move (None if already resting or nothing is planned).
+        """
+        if not self.moves or self.resting:
+            return None
+        start = now_s + SEAM_MARGIN_S
+        while len(self.moves) > 1 and self.moves[-1].start_s >= start:
+            self.moves.pop()
+        prev = self.moves[-1]
+        pool = self._standing if self._standing.any() else self._usable
+        sim = np.where(pool, self.graph.pose[prev.node], -np.inf)
+        node = int(np.argmax(sim))
+        clip = int(self.graph.node_clip[node])
+        c = float(self.graph.node_time_s[node])
+        move = Move(
+            start_s=start,
+            end_s=start + REST_HOLD_S,
+            clip=clip,
+            c0_s=c,
+            c1_s=c,
+            node=node,
+            beats=1,
+            kind="rest",
+            committed_at_s=now_s,
+            blend_from=prev.index,
+            place=self._placement(prev, clip, c, start),
+            index=self._count,
+        )
+        move.seam = self._plan_seam(prev, move, now_s, after_s=min(REST_S, period_s))
+        self._count += 1
+        self.moves.append(move)
+        self.fallbacks["rest"] = self.fallbacks.get("rest", 0) + 1
+        self.view = tuple(self.moves)
+        return move
+
     # ------------------------------------------------------------------ poses
     def _pose_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         motion = self.db.clips[move.clip].motion
@@ -735,9 +829,25 @@ class Picker:
         root[_UP] = one.root_positions[0, _UP]
         rot = one.rotations[0].copy()
         rot[0] = quat_mul(yaw, rot[0])
+        if move.kind == "rest":
+            self._breathe(root, rot, t_s - move.start_s, yaw)
         return root, rot
 
-    def _plan_seam(self, prev: Move, move: Move, now_s: float) -> Seam:
+    def _breathe(self, root: np.ndarray, rot: np.ndarray, since_s: float, yaw: np.ndarray) -> None:
+        """Breathing and a weight shift, ``since_s`` into a rest, in place; zero and still
+        at its start (sine phases), so the settling blend is undisturbed."""
+        if since_s <= 0.0:
+            return
+        breath = np.radians(BREATH_DEG) * np.sin(np.pi * since_s / BREATH_PERIOD_S) ** 2
+        if self._chest is not None:
+            bend = np.array([np.sin(0.5 * breath), 0.0, 0.0, np.cos(0.5 * breath)])
+            rot[self._chest] = quat_mul(rot[self._chest], bend)
+        side = quat_apply(yaw, np.array([1.0, 0.0, 0.0]))
+        root += SHIFT_M * np.sin(np.pi * since_s / SHIFT_PERIOD_S) ** 2 * side
+
+    def _plan_seam(
+        self, prev: Move, move: Move, now_s: float, *, after_s: float | None = None
+    ) -> Seam:
         """The offset blend from ``prev`` into ``move`` around ``move.start_s`` (see
         :data:`SEAM_S`): the jump of the poses either side, fitted over
         ``offline.synthesis.transitions.JUMP_FIT_S``, is shared by the two windows."""
@@ -755,7 +865,9 @@ class Picker:
             np.array([p[1] for p in poses_a]), np.array([p[1] for p in poses_b])
         )
         before = float(np.clip(s0 - now_s - SEAM_MARGIN_S, 0.0, SEAM_S))
-        after = float(min(SEAM_S, 0.6 * (move.end_s - move.start_s)))
+        after = (
+            float(min(SEAM_S, 0.6 * (move.end_s - move.start_s))) if after_s is None else after_s
+        )
         share = before / (before + after) if before + after > 0 else 0.0
         return Seam(
             ref=ref,

@@ -38,6 +38,9 @@ IDLE_HORIZON_S: float = 0.3
 """Without beats, the plan is kept this far ahead of the clock [s]."""
 SOUND_LEVEL: float = 1e-3
 """Sample magnitude of the first sound, reported once as a ``sound`` event (-60 dBFS)."""
+SILENCE_S: float = 0.25
+"""After this long below :data:`SOUND_LEVEL` the music has stopped: the dancer settles
+(:meth:`~realtime_dance.picker.Picker.settle`) and beats are ignored until sound returns [s]."""
 POLL_S: float = 0.005
 """Sleep between passes of the real-time loop [s]."""
 
@@ -190,9 +193,14 @@ def run_session(
         return source.clock_s()
 
     heard = False
+    last_loud = 0  # stream position just after the last loud sample [frames]
+    period = 0.5  # the last published beat period [s]
+
+    def silent() -> bool:
+        return heard and (fed - last_loud) / sr > SILENCE_S
 
     def drain() -> None:
-        nonlocal fed, heard
+        nonlocal fed, heard, last_loud, period
         while True:
             start, n = ring.read_into(chunk)
             if n == 0:
@@ -201,11 +209,12 @@ def run_session(
                 analyzer.push(np.zeros(start - fed, dtype=np.float32))
                 fed = start
             mono = chunk[:n, 0] if ring.channels == 1 else chunk[:n].mean(axis=1)
-            if not heard:
-                loud = np.flatnonzero(np.abs(mono) > SOUND_LEVEL)
-                if loud.size:
+            loud = np.flatnonzero(np.abs(mono) > SOUND_LEVEL)
+            if loud.size:
+                if not heard:
                     heard = True
                     events.write({"type": "sound", "t_s": round((fed + loud[0]) / sr, 5)})
+                last_loud = fed + int(loud[-1]) + 1
             beats = analyzer.push(mono)
             fed += n
             now = clock()
@@ -224,6 +233,9 @@ def run_session(
                         "reanchored": beat.reanchored,
                     }
                 )
+                period = beat.period_s
+                if silent():
+                    continue  # the music stopped: the dancer rests (see the loop)
                 t1 = time.perf_counter()
                 move = picker.on_beat(beat.t_s, beat.period_s, analyzer.intensity.value(), emitted)
                 if collect_costs:
@@ -256,6 +268,11 @@ def run_session(
                 check()
             drain()
             now = clock() if not fast else fed / sr
+            if silent() and not picker.resting:
+                rest = picker.settle(now, period)
+                if rest is not None:
+                    stats.moves += 1
+                    events.write(rest.as_event(names[rest.clip]))
             if picker.plan_end_s < now + 0.05:
                 for move in picker.extend_idle(now, IDLE_HORIZON_S):
                     stats.moves += 1
