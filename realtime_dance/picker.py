@@ -134,6 +134,15 @@ SHIFT_PERIOD_S: float = 7.0
 """... and the weight shifted from foot to foot this slowly [s] ..."""
 SHIFT_M: float = 0.012
 """... by this much [m] (the root only: the feet do not move)."""
+STOP_WEIGHT: float = 1.0
+"""Cost of a jump to a clip per share of its key-poses that are no visible stop: not
+within :data:`STOP_WINDOW_S` of a minimum of its joint speed
+(:func:`offline.metrics.motion_beats`). Salsa keeps moving through most of its weight-effort
+key-poses (a quarter are stops; the procedural moves 0.82); a dance watched on the beat
+needs stops there, which the offline synthesis's rhythm score over a whole slot favours."""
+STOP_WINDOW_S: float = 0.05
+HALF_TIME_COST: float = 0.1
+"""Cost of a move that spans two beats (half time): the beat between has no stop."""
 _UP = 1  # y is up in the file axes
 
 
@@ -213,6 +222,8 @@ class Move:
     index: int = 0
     beats_left: int = 1
     seam: Seam | None = None
+    cut_s: float | None = None
+    """Where a rest cut the move short [s] (it is shown up to there)."""
     # retiming: music time `pivot_s` shows clip time `pivot_c`; before it the original map
     pivot_s: float | None = None
     pivot_c: float = 0.0
@@ -243,7 +254,7 @@ class Move:
         if final:
             return {
                 "type": "keypose",
-                "t_s": round(self.end_s, 4),
+                "t_s": round(self.end_s if self.cut_s is None else self.cut_s, 4),
                 "index": self.index,
                 "start_s": round(self.start_s, 4),
                 "clip": clip_name,
@@ -348,6 +359,18 @@ class Picker:
             except DanceError:  # a skeleton without recognisable feet
                 skate.append(0.0)
         self._skate = SKATE_WEIGHT * np.asarray(skate)
+        from offline.metrics import motion_beats
+
+        hidden = []
+        for c in db.clips:
+            keys = np.asarray(c.features.keyposes_s, dtype=np.float64)
+            stops = motion_beats(c.motion) if c.motion.n_frames > 2 else np.zeros(0)
+            if keys.size == 0 or stops.size == 0:
+                hidden.append(1.0)
+                continue
+            near = np.min(np.abs(keys[:, None] - stops[None, :]), axis=1) <= STOP_WINDOW_S
+            hidden.append(1.0 - float(np.mean(near)))
+        self._hidden = STOP_WEIGHT * np.asarray(hidden)
         self._usable = usable[nc] & same_next
         self._standing = self._standing_nodes(db, graph, usable)
         self._edges = (graph.pose >= POSE_MIN) & (graph.move >= MOVE_MIN)
@@ -464,7 +487,7 @@ class Picker:
                     STRETCH_WEIGHT * abs(np.log(s))
                     + OUTSIDE_WEIGHT * outside
                     + SPAN_COST * (span - 1)
-                    + (0.1 if beats == 2 else 0.0)
+                    + (HALF_TIME_COST if beats == 2 else 0.0)
                 )
                 if cost < best_cost:
                     best_cost, best = cost, (beats, s, span)
@@ -548,12 +571,13 @@ class Picker:
                 + STRETCH_WEIGHT * np.abs(np.log(s))
                 + OUTSIDE_WEIGHT * outside
                 + np.where(is_recent, 1.0, 0.0)
-                + (0.1 if beats == 2 else 0.0)
+                + (HALF_TIME_COST if beats == 2 else 0.0)
                 + SPAN_COST * (span - 1)
                 + usage[clip_of]
                 + run[beats - 1, clip_of]
                 + runway
                 + self._skate[clip_of]
+                + self._hidden[clip_of]
             )
             cost = np.where(ok, cost, np.inf)
             i = int(np.argmin(cost))
@@ -757,9 +781,20 @@ class Picker:
             self._retime(beat_s + period_s, now_s, beats_left=last.beats_left - 1)
             return None
         if last.end_s < now_s:
-            # the plan ran out (a late beat, silence): start afresh at the beat
-            return self._commit(beat_s, period_s, quantile, now_s)
+            # the plan ran out (the first beat after idle steps, a late beat): the move
+            # shown plays on to one of its clip's next key-poses, landed on the beat; if
+            # none fits, start afresh at the beat
+            self._retime(beat_s, now_s)
+            if abs(self.moves[-1].end_s - beat_s) > 1e-9:
+                return self._commit(beat_s, period_s, quantile, now_s)
         self._retime(beat_s, now_s)
+        if abs(self.moves[-1].end_s - beat_s) > 1e-9:
+            # the move cannot land on this beat (the grid moved under it: its start is too
+            # close before the beat): land it on the next one instead, and commit then
+            self._retime(beat_s + period_s, now_s)
+            if abs(self.moves[-1].end_s - (beat_s + period_s)) <= 1e-9:
+                self.fallbacks["next-beat"] = self.fallbacks.get("next-beat", 0) + 1
+                return None
         return self._commit(self.moves[-1].end_s, period_s, quantile, now_s)
 
     def extend_idle(self, now_s: float, horizon_s: float, period_s: float = 0.5) -> list[Move]:
@@ -793,6 +828,9 @@ class Picker:
         while len(self.moves) > 1 and self.moves[-1].start_s >= start:
             self.moves.pop()
         prev = self.moves[-1]
+        if prev.end_s > start:
+            prev = replace(prev, cut_s=start, kind=prev.kind + "+cut")
+            self.moves[-1] = prev
         pool = self._standing if self._standing.any() else self._usable
         sim = np.where(pool, self.graph.pose[prev.node], -np.inf)
         node = int(np.argmax(sim))

@@ -250,7 +250,8 @@ def run_session(
     def report_keyposes(now: float) -> None:
         nonlocal emitted_keyposes
         for move in list(picker.moves):
-            if move.index > emitted_keyposes and move.end_s <= now:
+            end = move.end_s if move.cut_s is None else move.cut_s
+            if move.index > emitted_keyposes and end <= now:
                 emitted_keyposes = move.index
                 stats.keyposes += 1
                 events.write(move.as_event(names[move.clip], final=True))
@@ -273,8 +274,11 @@ def run_session(
                 if rest is not None:
                     stats.moves += 1
                     events.write(rest.as_event(names[rest.clip]))
-            if picker.plan_end_s < now + 0.05:
-                for move in picker.extend_idle(now, IDLE_HORIZON_S):
+            # without beats the plan is kept ahead of the next pass (a simulated pass
+            # moves the clock FAST_BLOCK_S), so that idle moves tile time without a gap
+            ahead = 0.05 + (FAST_BLOCK_S if fast else 0.0)
+            if picker.plan_end_s < now + ahead:
+                for move in picker.extend_idle(now, ahead + IDLE_HORIZON_S):
                     stats.moves += 1
                     events.write(move.as_event(names[move.clip]))
             report_keyposes(now)
