@@ -382,8 +382,8 @@ def frame_jumps(motion) -> np.ndarray:  # type: ignore[no-untyped-def]
     return np.linalg.norm(np.diff(p, axis=0), axis=-1).max(axis=1)
 
 
-def source_jump_p99(db, fps: float) -> float:  # type: ignore[no-untyped-def]
-    """99th percentile over every frame of every clip (resampled to ``fps``) of
+def source_jumps(db, fps: float) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """(99th percentile, largest) over every frame of every clip, resampled to ``fps``, of
     :func:`frame_jumps`."""
     parts = []
     for clip in db.clips:
@@ -391,7 +391,30 @@ def source_jump_p99(db, fps: float) -> float:  # type: ignore[no-untyped-def]
         t = np.arange(0.0, m.duration_s, 1.0 / fps)
         if t.size > 2:
             parts.append(frame_jumps(m.sample(t)))
-    return float(np.percentile(np.concatenate(parts), 99))
+    every = np.concatenate(parts)
+    return float(np.percentile(every, 99)), float(every.max())
+
+
+def seam_times(events: list[dict]) -> np.ndarray:
+    """Start times [s] of the played moves that jump (see :func:`jump_stats`)."""
+    played = [e for e in events if e["type"] == "keypose"]
+    return np.array(
+        [
+            e["start_s"]
+            for prev, e in itertools.pairwise(played)
+            if e["clip"] != prev["clip"] or abs(e["clip_start_s"] - prev["clip_end_s"]) >= 1e-3
+        ]
+    )
+
+
+def seam_jump(motion, seams_s: np.ndarray, half_s: float = 0.25) -> float:  # type: ignore[no-untyped-def]
+    """Largest :func:`frame_jumps` within ``half_s`` of a seam [m] (0 without seams)."""
+    fj = frame_jumps(motion)
+    t = (np.arange(fj.size) + 0.5) / motion.fps
+    near = np.zeros(fj.size, dtype=bool)
+    for s in seams_s:
+        near |= np.abs(t - s) <= half_s
+    return float(fj[near].max()) if near.any() else 0.0
 
 
 def drawn_scores(motion, truth: np.ndarray) -> dict[str, float]:  # type: ignore[no-untyped-def]
@@ -416,9 +439,9 @@ def phrases(data: Path, cache: Path, n_pieces: int) -> None:
     pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     for name, motions in libraries:
         db = MotionDatabase.build(motions, cache_dir=cache, progress=False)
-        p99 = source_jump_p99(db, RECORD_FPS)
+        p99, src_max = source_jumps(db, RECORD_FPS)
         rows = []
-        met = {"jumps": 0, "run": 0, "align": 0, "skate": 0, "jump": 0}
+        met = {"jumps": 0, "run": 0, "align": 0, "skate": 0, "jump": 0, "seam": 0, "max": 0}
         for path in pieces:
             truth = _ref_beats(path)
             with tempfile.TemporaryDirectory() as tmp:
@@ -435,11 +458,14 @@ def phrases(data: Path, cache: Path, n_pieces: int) -> None:
             offline = offline.sample(np.arange(0.0, offline.duration_s, 1.0 / RECORD_FPS))
             per_beat, run, _beats = jump_stats(events)
             s, o = drawn_scores(streamed, truth), drawn_scores(offline, truth)
+            s_seam = seam_jump(streamed, seam_times(events))
             met["jumps"] += per_beat <= 0.25
             met["run"] += run >= 4
             met["align"] += s["m2m"] >= o["m2m"] - 0.05 and s["mo2mu"] >= o["mo2mu"] - 0.05
             met["skate"] += s["skate"] <= o["skate"] + 0.02
             met["jump"] += s["jump"] <= p99
+            met["seam"] += s_seam <= p99
+            met["max"] += s["jump"] <= src_max
             rows.append(
                 [
                     path.stem,
@@ -450,19 +476,23 @@ def phrases(data: Path, cache: Path, n_pieces: int) -> None:
                     fmt(s["skate"], ".3f"),
                     fmt(o["skate"], ".3f"),
                     fmt(100 * s["jump"], ".1f"),
+                    fmt(100 * s_seam, ".1f"),
                     fmt(100 * o["jump"], ".1f"),
                 ]
             )
         n = len(rows)
         print(f"(f) Phrases: the streamed dance as drawn ({RECORD_FPS:g} fps), {name} library")
         heads = ["piece", "jumps %", "run beats", "align s", "align off", "skate s", "skate off"]
-        heads += ["max jump cm", "off cm"]
+        heads += ["max jump cm", "at seams cm", "off cm"]
         print(table(heads, rows))
         print(
             f"checks met: jumps <= 25 % {met['jumps']}/{n}; median run >= 4 beats {met['run']}/{n};"
             f" alignment >= offline - 0.05 (both ways) {met['align']}/{n}; skating <= offline"
             f" + 0.02 {met['skate']}/{n}; max frame jump <= sources' p99 ({100 * p99:.1f} cm)"
-            f" {met['jump']}/{n}\n"
+            f" {met['jump']}/{n}, at seams {met['seam']}/{n}; max <= sources' max"
+            f" ({100 * src_max:.1f} cm) {met['max']}/{n}\n"
+            "max jump: the largest displacement of any joint between two frames of the drawn"
+            " dance; at seams: within 0.25 s of a jump.\n"
             "align: music -> motion / motion -> music (sigma 50 ms, after 5 s); s = streamed,"
             " off = dance synth of the same song.\n"
         )

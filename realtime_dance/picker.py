@@ -15,28 +15,42 @@ picker
    cent at the moment of publication). If that would need a speed outside
    [:data:`RETIME_MIN`, :data:`RETIME_MAX`] (a tempo jump, a re-anchored grid), another
    key-pose of the clip is chosen, the one whose speed is closest to 1 (*re-anchor*);
-2. *commits* the move that starts at ``b``: from the closing node, continue the clip or
-   take an edge of the graph to another clip, to a node whose next key-pose is one beat
-   away at a stretch within [0.9, 1.1] (or two beats: half-time), whose motion intensity
-   (Eq. 6) is nearest to the running music intensity (Eq. 21; both mapped to quantiles,
-   since they live on different scales, as the histograms of Eq. 25 do), and that was
-   not played in the last :data:`REPEAT_S`; a clip costs more the longer it has played in
-   the last minute (:data:`USAGE_WEIGHT`), and much more once it has played
-   :data:`MAX_RUN_S` in a row -- without these a steady song was danced with one clip for
-   three minutes. Its end is provisional (one period later) until the next beat is
-   published.
+   if none fits (the move started just before ``b``), the move lands on the beat after
+   ``b`` instead, and the next move is committed then;
+2. *commits* the move that starts at ``b``. **Phrases first** (:meth:`Picker._choose`):
+   the clip plays on whenever its next key-pose (or one of the next :data:`MAX_SPAN`)
+   is one or two beats away at a stretch within [:data:`WIDE_MIN`, :data:`WIDE_MAX`],
+   unless the music or the rules ask to leave it: the repeat rule (the node played in the
+   last :data:`REPEAT_S`), a run of :data:`MAX_RUN_S`, or an intensity change of
+   :data:`CHANGE_Q` in quantile since the run began (the streaming path has no structure
+   analysis; this is its segment boundary). Only then is an edge of the graph taken, to
+   the node whose next key-pose fits the beat at a stretch within Eq. 22's range, whose
+   motion intensity (Eq. 6) is nearest to the running music intensity (Eq. 21; both as
+   quantiles, as the histograms of Eq. 25), not a repeat, least used in the last minute
+   (:data:`USAGE_WEIGHT`), with a long run ahead (:data:`RUNWAY_KEYS`), in a clip whose
+   key-poses are visible stops (:data:`STOP_WEIGHT`) and whose feet do not slide
+   (:data:`SKATE_WEIGHT`). Its end is provisional (one period later) until the next beat
+   is published.
 
-Fallbacks, so that it never stalls: no candidate within the stretch range: the nearest
-stretch among all edges (``fallback="stretch"``); a node with no edge at all (a clip's
-last key-pose): the edge with the most similar posture (``"nearest"``); no beat (silence,
-before the lock): :meth:`Picker.extend_idle` keeps playing the clip at its own speed from
-key-pose to key-pose (``"idle"``).
+Fallbacks, so that it never stalls, each honouring the repeat rule where it can: no edge
+fits the stretch: the clip plays on if it can, else the nearest stretch among the edges
+(``fallback="stretch"``); a node with no edge at all (a clip's last key-pose): the most
+similar posture (``"nearest"``); no beat before the lock: :meth:`Picker.extend_idle` plays
+the clip at its own speed from key-pose to key-pose (``"idle"``). When the music stops,
+:meth:`Picker.settle` brings the dancer within a beat into a standing pose where it rests
+(breathing, a weight shift) until a beat is published again, and plays on from there.
 
-Poses (:meth:`Picker.sample`): each move maps music time linearly onto its clip; the
-root is turned about the vertical and moved so that a jump carries on where the previous
-clip stood (heading and position), and for :data:`BLEND_S` after a jump the pose is
-slerped from the previous clip, continued past its key-pose, to the new one with a
-quintic weight (zero first and second derivatives at both ends: C2).
+Seams (:meth:`Picker.sample`). Each move maps music time linearly onto its clip; the root
+is turned about the vertical and moved so that a jump carries on where the previous clip
+stood (heading and root position; placing it on the outgoing pose's planted foot instead
+made the feet slide more at the seams: 10 % of the frames within 0.25 s of a seam against
+3 %, 80 s planned on the shipped library). A jump's seam is the
+offline synthesis's C2 offset blend (``offline.synthesis.transitions.seam_offsets``, the
+one transition of both paths): the jump in value, velocity and acceleration of the two
+poses at the beat is cancelled by smooth offsets shared by the two sides, so a stop on the
+beat stays a stop there. It is planned when the jump is committed, a beat's lead before
+the seam: the outgoing half runs over what is not yet drawn (:data:`SEAM_S`, less the
+time already shown), the incoming half over up to :data:`SEAM_S` after the beat.
 """
 
 from __future__ import annotations
@@ -313,7 +327,7 @@ class Picker:
 
         try:
             body = map_skeleton(first)
-            self._ankles = [body.joints[f"{side}_ankle"] for side in ("left", "right")]
+            self._ankles = [body.joints[f"{side}_ankle"] for side in ("l", "r")]
             self._chest: int | None = body.joints.get("chest")
         except (DanceError, KeyError):  # no recognisable legs: place by the root alone
             self._ankles = []
@@ -499,6 +513,8 @@ class Picker:
         """Why the clip that plays on from ``node`` should be left at ``start_s``, or None."""
         if node in self._recent(start_s):
             return "repeat"  # the clip would loop back onto a stretch played moments ago
+        if beats > 1:
+            return "half"  # playing on needs half time: a clip with a stop on every beat
         since, q0 = self._phrase
         if start_s + beats * period_s - since > MAX_RUN_S:
             return "run"
@@ -618,19 +634,6 @@ class Picker:
         turn = _yaw(q_w) - _yaw(q_c)
         yaw = _yaw_quat(turn)
         origin_w = root_w.copy()
-        if self._ankles:
-            # stand on the foot that carries the weight: the lower ankle of the outgoing
-            # pose stays where it is, and the root moves instead (the seam's offset blend
-            # carries the root across; to first order the planted foot does not slide)
-            feet_w = self._joint_points(*self._pose_of(prev, at_s), self._ankles)
-            side = int(np.argmin(feet_w[:, _UP]))
-            placed_root = origin_w + quat_apply(yaw, root_c - root_c)
-            rot_c = one.rotations[0].copy()
-            rot_c[0] = quat_mul(yaw, rot_c[0])
-            feet_c = self._joint_points(placed_root, rot_c, self._ankles)
-            shift = feet_w[side] - feet_c[side]
-            shift[_UP] = 0.0
-            origin_w = origin_w + shift
         return yaw, root_c, origin_w
 
     def _joint_points(self, root: np.ndarray, rot: np.ndarray, joints: list[int]) -> np.ndarray:
