@@ -139,7 +139,9 @@ REST_HOLD_S: float = 3600.0
 STAND_FOOT_M: float = 0.04
 """A standing pose has both ankles within this height of the clip's lowest [m] ..."""
 STAND_WIDTH_M: float = 0.45
-"""... and no more than this far apart horizontally [m]."""
+"""... no more than this far apart horizontally [m] ..."""
+HANDS_DOWN_M: float = 0.05
+"""... and both wrists at most this much above the root (the pelvis) [m]: arms down."""
 BREATH_PERIOD_S: float = 4.0
 """While resting: a breath every this many seconds ..."""
 BREATH_DEG: float = 1.5
@@ -329,8 +331,10 @@ class Picker:
             body = map_skeleton(first)
             self._ankles = [body.joints[f"{side}_ankle"] for side in ("l", "r")]
             self._chest: int | None = body.joints.get("chest")
+            self._wrists = [body.joints[f"{side}_wrist"] for side in ("l", "r")]
         except (DanceError, KeyError):  # no recognisable legs: place by the root alone
             self._ankles = []
+            self._wrists = []
             self._chest = None
         usable = np.array([c.motion.skeleton.names == first.names for c in db.clips])
         nc = graph.node_clip
@@ -386,7 +390,7 @@ class Picker:
             hidden.append(1.0 - float(np.mean(near)))
         self._hidden = STOP_WEIGHT * np.asarray(hidden)
         self._usable = usable[nc] & same_next
-        self._standing = self._standing_nodes(db, graph, usable)
+        self._rest = self._rest_poses(db, graph, usable)
         self._edges = (graph.pose >= POSE_MIN) & (graph.move >= MOVE_MIN)
         np.fill_diagonal(self._edges, False)
         sorted_int = np.sort(inten[self._usable]) if self._usable.any() else np.sort(inten)
@@ -399,28 +403,50 @@ class Picker:
             )
         self.reset()
 
-    def _standing_nodes(
+    def _rest_poses(
         self, db: MotionDatabase, graph: MotionGraph, usable: np.ndarray
-    ) -> np.ndarray:
-        """Per node: is its pose standing on both feet (:data:`STAND_FOOT_M`,
-        :data:`STAND_WIDTH_M`)? Without recognisable feet, every usable node is."""
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The standing poses a rest may hold: (clip, clip time [s], node) each.
+
+        Candidates are every key-pose node and every clip's first frame (where the shipped
+        moves stand at home); a pose stands if both ankles are down
+        (:data:`STAND_FOOT_M` above the clip's lowest), no more than :data:`STAND_WIDTH_M`
+        apart, and both wrists are down (:data:`HANDS_DOWN_M`). ``node`` is the node the
+        dance plays on from after the rest (the clip's first for a first frame). Without
+        recognisable feet, every usable node is a rest pose.
+        """
         nc, t = graph.node_clip, graph.node_time_s
-        out = np.zeros(nc.size, dtype=bool)
         if not self._ankles:
-            return usable[nc].copy()
+            every = np.flatnonzero(usable[nc])
+            return nc[every], t[every], every
+        clips: list[int] = []
+        times: list[float] = []
+        nodes: list[int] = []
         for c, clip in enumerate(db.clips):
-            idx = np.flatnonzero(nc == c)
-            if idx.size == 0 or not usable[c]:
+            idx = np.flatnonzero((nc == c) & self._usable)
+            if idx.size == 0:
                 continue
             m = clip.motion
             everywhere = m.global_transforms()[1][:, self._ankles]  # (T, 2, 3)
             floor = float(np.percentile(everywhere[..., _UP], 2))
-            at = m.sample(t[idx]).global_transforms()[1][:, self._ankles]  # (k, 2, 3)
+            cand_t = np.concatenate([[0.0], t[idx]])
+            cand_n = np.concatenate([[idx[0]], idx])
+            pts = m.sample(cand_t).global_transforms()[1]  # (k, J, 3)
+            at = pts[:, self._ankles]  # (k, 2, 3)
             low = np.all(at[..., _UP] - floor <= STAND_FOOT_M, axis=1)
             apart = at[:, 0] - at[:, 1]
             apart[:, _UP] = 0.0
-            out[idx] = low & (np.linalg.norm(apart, axis=1) <= STAND_WIDTH_M)
-        return out
+            ok = low & (np.linalg.norm(apart, axis=1) <= STAND_WIDTH_M)
+            if self._wrists:  # arms down: both wrists below the pelvis's height + a margin
+                hips = pts[:, 0, _UP]
+                ok &= np.all(pts[:, self._wrists, _UP] <= hips[:, None] + HANDS_DOWN_M, axis=1)
+            clips += [c] * int(ok.sum())
+            times += cand_t[ok].tolist()
+            nodes += cand_n[ok].tolist()
+        if not clips:  # nobody stands still in this library: any usable node will do
+            nodes_all = np.flatnonzero(self._usable)
+            return nc[nodes_all], t[nodes_all], nodes_all
+        return np.asarray(clips), np.asarray(times), np.asarray(nodes, dtype=np.int64)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -818,7 +844,7 @@ class Picker:
     def settle(self, now_s: float, period_s: float) -> Move | None:
         """The music stopped: settle from ``now_s`` into a standing pose and wait there.
 
-        The standing pose (both feet down, :meth:`_standing_nodes`) most like the pose
+        The standing pose (feet and arms down, :meth:`_rest_poses`) most like the pose
         playing, reached by the seam's offset blend within a beat (at most
         :data:`REST_S`); moves planned after ``now_s`` are dropped. The rest lasts until
         the next :meth:`on_beat`, which plays on from it. While resting the dancer
@@ -834,11 +860,9 @@ class Picker:
         if prev.end_s > start:
             prev = replace(prev, cut_s=start, kind=prev.kind + "+cut")
             self.moves[-1] = prev
-        pool = self._standing if self._standing.any() else self._usable
-        sim = np.where(pool, self.graph.pose[prev.node], -np.inf)
-        node = int(np.argmax(sim))
-        clip = int(self.graph.node_clip[node])
-        c = float(self.graph.node_time_s[node])
+        rest_clip, rest_t, rest_node = self._rest
+        k = int(np.argmax(self.graph.pose[prev.node, rest_node]))
+        node, clip, c = int(rest_node[k]), int(rest_clip[k]), float(rest_t[k])
         move = Move(
             start_s=start,
             end_s=start + REST_HOLD_S,

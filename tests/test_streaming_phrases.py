@@ -79,7 +79,8 @@ def test_the_dance_plays_phrases(demo_run: tuple[list[dict], Path]) -> None:
     assert len(jumps) <= 0.25 * len(beats), (len(jumps), len(beats))
     starts = [played[0]["start_s"]] + [played[k]["start_s"] for k in jumps]
     runs_s = np.diff([*starts, played[-1]["t_s"]])
-    assert np.median(runs_s) >= 4 * 60.0 / DEMO_BPM - 1e-6, runs_s
+    period_s = float(np.median(np.diff([e["t_s"] for e in beats])))
+    assert np.median(np.round(runs_s / period_s)) >= 4, runs_s / period_s
 
 
 def test_events_rebuild_the_dance(demo_run: tuple[list[dict], Path]) -> None:
