@@ -121,7 +121,8 @@ CHANGE_Q: float = 0.3
 another move (the streaming path has no structure analysis: an intensity change is its
 segment boundary)."""
 MIN_RUN_BEATS: int = 4
-"""A run is not left for an intensity change before it has played this many beats."""
+"""A run is not left for an intensity change, or to leave half time, before it has played
+this many beats."""
 RUNWAY_KEYS: int = 8
 """A jump prefers a node with at least this many key-poses left in its clip ..."""
 RUNWAY_COST: float = 0.3
@@ -132,8 +133,9 @@ SKATE_WEIGHT: float = 1.0
 feet slide (the CMU salsa, 0.43 on average; the procedural moves 0.05) is chosen less,
 as the offline synthesis, whose rhythm score favours clean stops, chooses it less."""
 REST_S: float = 0.5
-"""Longest time the dancer takes to settle into a standing pose when the music stops [s]
-(at most a beat)."""
+"""Time the dancer takes to settle into a standing pose when the music stops [s] (at most
+a beat), longer where the poses are far apart, up to what :meth:`Picker.settle` is
+allowed (the session: within two beats of the music's end)."""
 REST_HOLD_S: float = 3600.0
 """Provisional length of a rest [s]: it lasts until a beat is published again."""
 STAND_FOOT_M: float = 0.04
@@ -159,6 +161,15 @@ needs stops there, which the offline synthesis's rhythm score over a whole slot 
 STOP_WINDOW_S: float = 0.05
 HALF_TIME_COST: float = 0.1
 """Cost of a move that spans two beats (half time): the beat between has no stop."""
+SEAM_PEAK_DEG_S: float = 900.0
+"""A jump whose blend would turn a joint faster than this (on top of its own motion) is
+traded for a gentler edge, of up to :data:`SEAM_TRIES` [degrees/s; 15 degrees a frame at
+60 fps]."""
+SEAM_TRIES: int = 4
+SPIN_MATCH_DEG_S: float = 180.0
+"""A jump needs the two poses' heading turning at rates this close [degrees/s]: the graph's
+velocity similarity (Eq. 24) is taken in the body's own frame and misses a spin, and a seam
+out of a salsa turn at 990 deg/s moved the hands 28 cm in a frame."""
 _UP = 1  # y is up in the file axes
 
 
@@ -238,6 +249,8 @@ class Move:
     index: int = 0
     beats_left: int = 1
     seam: Seam | None = None
+    start_node: int = -1
+    """Graph node the move starts from."""
     cut_s: float | None = None
     """Where a rest cut the move short [s] (it is shown up to there)."""
     # retiming: music time `pivot_s` shows clip time `pivot_c`; before it the original map
@@ -293,6 +306,17 @@ class Move:
             "kind": self.kind,
             "emitted_at_s": round(self.committed_at_s, 4),
         }
+
+
+def _seam_peak_deg_s(seam: Seam) -> float:
+    """Fastest any joint's rotation offset turns across a seam's blend [degrees/s]."""
+    lo, hi = -seam.before_s, seam.after_s
+    if hi - lo <= 0:
+        return 0.0
+    t = np.linspace(lo, hi, 25)
+    off = seam_offsets(seam.rot_jump, t, seam.before_s, seam.after_s, seam.share_before)
+    rate = np.linalg.norm(np.diff(off, axis=0), axis=-1) / np.diff(t)[:, None]
+    return float(np.degrees(rate.max(initial=0.0)))
 
 
 def _yaw(q: np.ndarray) -> float:
@@ -391,6 +415,7 @@ class Picker:
         self._hidden = STOP_WEIGHT * np.asarray(hidden)
         self._usable = usable[nc] & same_next
         self._rest = self._rest_poses(db, graph, usable)
+        self._yaw_rate = self._node_yaw_rates(db, graph)
         self._edges = (graph.pose >= POSE_MIN) & (graph.move >= MOVE_MIN)
         np.fill_diagonal(self._edges, False)
         sorted_int = np.sort(inten[self._usable]) if self._usable.any() else np.sort(inten)
@@ -402,6 +427,25 @@ class Picker:
                 "move between; add longer or livelier clips"
             )
         self.reset()
+
+    def _node_yaw_rates(self, db: MotionDatabase, graph: MotionGraph) -> np.ndarray:
+        """Per node: how fast the root's heading turns there [degrees/s] (central difference
+        over +-1/60 s of the clip)."""
+        nc, t = graph.node_clip, graph.node_time_s
+        out = np.zeros(nc.size)
+        h = 1.0 / 60.0
+        for c, clip in enumerate(db.clips):
+            idx = np.flatnonzero(nc == c)
+            if idx.size == 0:
+                continue
+            m = clip.motion
+            lo = m.sample(np.clip(t[idx] - h, 0.0, m.duration_s)).rotations[:, 0]
+            hi = m.sample(np.clip(t[idx] + h, 0.0, m.duration_s)).rotations[:, 0]
+            yaw_lo = 2.0 * np.arctan2(lo[:, _UP], lo[:, 3])
+            yaw_hi = 2.0 * np.arctan2(hi[:, _UP], hi[:, 3])
+            turn = np.angle(np.exp(1j * (yaw_hi - yaw_lo)))
+            out[idx] = np.degrees(turn) / (2.0 * h)
+        return out
 
     def _rest_poses(
         self, db: MotionDatabase, graph: MotionGraph, usable: np.ndarray
@@ -539,13 +583,15 @@ class Picker:
         """Why the clip that plays on from ``node`` should be left at ``start_s``, or None."""
         if node in self._recent(start_s):
             return "repeat"  # the clip would loop back onto a stretch played moments ago
-        if beats > 1:
-            return "half"  # playing on needs half time: a clip with a stop on every beat
         since, q0 = self._phrase
         if start_s + beats * period_s - since > MAX_RUN_S:
             return "run"
         played_beats = (start_s - since) / max(period_s, 1e-9)
-        if abs(quantile - q0) >= CHANGE_Q and played_beats >= MIN_RUN_BEATS - 0.5:
+        if played_beats < MIN_RUN_BEATS - 0.5:
+            return None
+        if beats > 1:
+            return "half"  # playing on needs half time: a clip with a stop on every beat
+        if abs(quantile - q0) >= CHANGE_Q:
             return "change"
         return None
 
@@ -556,6 +602,7 @@ class Picker:
         quantile: float,
         now_s: float,
         start_s: float | None = None,
+        exclude: frozenset[int] = frozenset(),
     ) -> tuple[int, int, float, str, int]:
         """(start node, beats, stretch, kind, span) of the next move from closing node ``node``.
 
@@ -586,7 +633,15 @@ class Picker:
         if node is None:
             cands = np.flatnonzero(self._usable)
         else:
-            cands = np.flatnonzero(self._edges[node] & self._usable)
+            ok = self._edges[node] & self._usable
+            # a seam cannot take a spin out or put one in: the heading's turn rate must match
+            spin_ok = ok & (np.abs(self._yaw_rate - self._yaw_rate[node]) <= SPIN_MATCH_DEG_S)
+            if not spin_ok.any() and cont is not None:
+                # in a turn no edge leaves: the clip turns on (it stops turning by itself)
+                return node, cont[0], cont[1], "continue", cont[2]
+            cands = np.flatnonzero(spin_ok if spin_ok.any() else ok)
+        if exclude:
+            cands = cands[~np.isin(cands, list(exclude))]
         if cands.size == 0:
             if cont is not None:
                 assert node is not None
@@ -672,25 +727,19 @@ class Picker:
         root, rot = self._pose_of(move, t_s)
         return root, rot[0]
 
-    def _commit(
+    def _build(
         self,
+        prev: Move | None,
+        start: int,
+        beats: int,
+        s: float,
+        kind: str,
+        span: int,
         start_s: float,
-        period_s: float,
-        quantile: float,
         now_s: float,
-        *,
-        idle: bool = False,
     ) -> Move:
-        prev = self.moves[-1] if self.moves else None
-        node = prev.node if prev is not None else None
-        if idle:
-            if node is not None and self._usable[node]:
-                start, beats, s, kind, span = node, 1, 1.0, "idle", 1
-            else:
-                start, beats, s, kind, span = self._choose(node, period_s, 0.0, now_s, start_s)
-                s, kind = 1.0, "idle"
-        else:
-            start, beats, s, kind, span = self._choose(node, period_s, quantile, now_s, start_s)
+        """The move from node ``start`` over ``span`` key-pose intervals at stretch ``s``,
+        placed and (after a jump, or out of a rest) with its seam planned."""
         end_node = int(start + span)
         clip = int(self.graph.node_clip[start])
         c0 = float(self.graph.node_time_s[start])
@@ -716,17 +765,64 @@ class Picker:
             place=place,
             index=self._count,
             beats_left=beats,
+            start_node=int(start),
         )
         if prev is not None and (jump or prev.kind == "rest"):
             move.seam = self._plan_seam(prev, move, now_s)
+        return move
+
+    def _commit(
+        self,
+        start_s: float,
+        period_s: float,
+        quantile: float,
+        now_s: float,
+        *,
+        idle: bool = False,
+    ) -> Move:
+        prev = self.moves[-1] if self.moves else None
+        node = prev.node if prev is not None else None
+        if idle:
+            if node is not None and self._usable[node]:
+                start, beats, s, kind, span = node, 1, 1.0, "idle", 1
+            else:
+                start, beats, s, kind, span = self._choose(node, period_s, 0.0, now_s, start_s)
+                s, kind = 1.0, "idle"
+        else:
+            start, beats, s, kind, span = self._choose(node, period_s, quantile, now_s, start_s)
+        move = self._build(prev, start, beats, s, kind, span, start_s, now_s)
+        if move.seam is not None and not idle and prev is not None and prev.kind != "rest":
+            # a seam whose blend would turn a joint faster than SEAM_PEAK_DEG_S: another
+            # edge, the gentlest of up to SEAM_TRIES (else the first)
+            tried = [move]
+            excluded = {start}
+            while tried[-1].seam is not None and _seam_peak_deg_s(tried[-1].seam) > SEAM_PEAK_DEG_S:
+                if len(tried) >= SEAM_TRIES:
+                    break
+                alt = self._choose(
+                    node, period_s, quantile, now_s, start_s, exclude=frozenset(excluded)
+                )
+                if alt[0] in excluded:
+                    break
+                excluded.add(alt[0])
+                tried.append(self._build(prev, *alt, start_s, now_s))
+            move = min(
+                tried,
+                key=lambda m: (
+                    0.0 if m.seam is None else max(0.0, _seam_peak_deg_s(m.seam) - SEAM_PEAK_DEG_S)
+                ),
+            )
+            kind = move.kind
+            if len(tried) > 1:
+                self.fallbacks["gentler"] = self.fallbacks.get("gentler", 0) + 1
         self._count += 1
         self.moves.append(move)
-        self._played.append((start_s, start))
-        self._clip_log.append((start_s, start_s + duration, clip))
-        move_id = int(self._move_of[clip])
+        self._played.append((start_s, move.start_node))
+        self._clip_log.append((start_s, move.end_s, move.clip))
+        move_id = int(self._move_of[move.clip])
         if self._run is None or self._run[0] != move_id:
             self._run = (move_id, start_s)
-        if jump:
+        if prev is None or move.start_node != prev.node:
             self._phrase = (start_s, quantile)
         self.fallbacks[kind] = self.fallbacks.get(kind, 0) + 1
         self._forget(now_s)
@@ -841,12 +937,13 @@ class Picker:
         """Whether the dancer is resting (settled after the music stopped)."""
         return bool(self.moves) and self.moves[-1].kind == "rest"
 
-    def settle(self, now_s: float, period_s: float) -> Move | None:
+    def settle(self, now_s: float, period_s: float, within_s: float | None = None) -> Move | None:
         """The music stopped: settle from ``now_s`` into a standing pose and wait there.
 
         The standing pose (feet and arms down, :meth:`_rest_poses`) most like the pose
-        playing, reached by the seam's offset blend within a beat (at most
-        :data:`REST_S`); moves planned after ``now_s`` are dropped. The rest lasts until
+        playing, reached by the seam's offset blend within a beat (at most :data:`REST_S`),
+        or up to ``within_s`` where the poses are far apart; moves planned after ``now_s``
+        are dropped. The rest lasts until
         the next :meth:`on_beat`, which plays on from it. While resting the dancer
         breathes and shifts its weight (:data:`BREATH_DEG`, :data:`SHIFT_M`). Returns the
         rest move (None if already resting or nothing is planned).
@@ -877,7 +974,22 @@ class Picker:
             place=self._placement(prev, clip, c, start),
             index=self._count,
         )
-        move.seam = self._plan_seam(prev, move, now_s, after_s=min(REST_S, period_s))
+        # the blend into the rest: C1 (the acceleration jump out of a fast move into a still
+        # pose, fitted over 60 ms, is mostly capture noise and, carried over half a second,
+        # flung the limbs), as long as it may be -- from a beat up to `within_s` -- until no
+        # joint turns faster than SEAM_PEAK_DEG_S
+        longest = max(REST_S, period_s if within_s is None else within_s)
+        for after in np.linspace(min(REST_S, period_s), longest, 4):
+            seam = self._plan_seam(prev, move, now_s, after_s=float(after))
+            zero = (np.zeros_like(seam.rot_jump[2]), np.zeros_like(seam.root_jump[2]))
+            seam = replace(
+                seam,
+                rot_jump=(seam.rot_jump[0], seam.rot_jump[1], zero[0]),
+                root_jump=(seam.root_jump[0], seam.root_jump[1], zero[1]),
+            )
+            if _seam_peak_deg_s(seam) <= SEAM_PEAK_DEG_S:
+                break
+        move.seam = seam
         self._count += 1
         self.moves.append(move)
         self.fallbacks["rest"] = self.fallbacks.get("rest", 0) + 1
@@ -929,7 +1041,9 @@ class Picker:
         ref, xa, xb = seam_chart(
             np.array([p[1] for p in poses_a]), np.array([p[1] for p in poses_b])
         )
-        before = float(np.clip(s0 - now_s - SEAM_MARGIN_S, 0.0, SEAM_S))
+        # the outgoing half: not yet drawn, and inside the outgoing move (sample() blends a
+        # seam into the move just before it only)
+        before = float(np.clip(min(s0 - now_s - SEAM_MARGIN_S, s0 - prev.start_s), 0.0, SEAM_S))
         after = (
             float(min(SEAM_S, 0.6 * (move.end_s - move.start_s))) if after_s is None else after_s
         )

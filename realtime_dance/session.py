@@ -270,7 +270,8 @@ def run_session(
             drain()
             now = clock() if not fast else fed / sr
             if silent() and not picker.resting:
-                rest = picker.settle(now, period)
+                # still within two beats of the music's last sound
+                rest = picker.settle(now, period, within_s=2.0 * period - SILENCE_S)
                 if rest is not None:
                     stats.moves += 1
                     events.write(rest.as_event(names[rest.clip]))
