@@ -180,3 +180,36 @@ def test_a_steady_song_gets_variety(library: tuple, monkeypatch: pytest.MonkeyPa
     old = _picker(library)
     longest0, fewest0 = _clip_runs(_run(old, beats, ramp))
     assert longest0 > 16.0 or fewest0 < 6, (longest0, fewest0)
+
+
+def test_seams_never_change_what_was_drawn_and_keep_the_stops(library: tuple) -> None:
+    """Issue 13: the seam is planned when the jump is committed, over frames not yet shown,
+    and it is the offset blend that keeps a stop on the beat a stop (joint speed)."""
+    from offline.metrics import motion_beats
+    from realtime_dance.record import Recorder
+
+    picker = _picker(library)
+    rec = Recorder(picker, 60.0)
+    beats = 1.0 + 0.5 * np.arange(120)
+    music = np.where((np.arange(beats.size) // 16) % 2 == 0, 1.0, 3.0)  # loud, quiet, ...
+    seams, changed = [], 0
+    for i, b in enumerate(beats):
+        now = float(b) - LEAD_S
+        rec.until(now)
+        shown = np.arange(max(0.0, now - 0.5), now, 1.0 / 60.0)
+        before = [picker.sample(float(t)) for t in shown]
+        move = picker.on_beat(float(b), 0.5, float(music[i]), now)
+        for old, new in zip(before, (picker.sample(float(t)) for t in shown), strict=True):
+            if old is not None and new is not None:
+                changed += not (np.allclose(old[0], new[0]) and np.allclose(old[1], new[1]))
+        if move is not None and move.seam is not None:
+            seams.append(move.start_s)
+    rec.finish(float(beats[-1]))
+    assert changed == 0
+    assert len(seams) >= 8
+    stops = motion_beats(rec.motion())
+    at_seams = np.mean([np.min(np.abs(stops - s)) <= 0.05 for s in seams])
+    others = [b for b in beats[4:-2] if np.min(np.abs(np.asarray(seams) - b)) > 1e-6]
+    elsewhere = np.mean([np.min(np.abs(stops - b)) <= 0.05 for b in others])
+    # measured: 0.89 at the seams, 0.93 at the other beats
+    assert at_seams >= 0.75 and at_seams >= elsewhere - 0.15, (at_seams, elsewhere)
