@@ -160,6 +160,7 @@ key-poses (a quarter are stops; the procedural moves 0.82); a dance watched on t
 needs stops there, which the offline synthesis's rhythm score over a whole slot favours."""
 STOP_WINDOW_S: float = 0.05
 HALF_TIME_COST: float = 0.1
+HALF_JUMP_COST: float = 0.5
 """Cost of a move that spans two beats (half time): the beat between has no stop."""
 SEAM_PEAK_DEG_S: float = 900.0
 """A jump whose blend would turn a joint faster than this (on top of its own motion) is
@@ -668,7 +669,7 @@ class Picker:
                 + STRETCH_WEIGHT * np.abs(np.log(s))
                 + OUTSIDE_WEIGHT * outside
                 + np.where(is_recent, 1.0, 0.0)
-                + (HALF_TIME_COST if beats == 2 else 0.0)
+                + (HALF_JUMP_COST if beats == 2 else 0.0)
                 + SPAN_COST * (span - 1)
                 + usage[clip_of]
                 + run[beats - 1, clip_of]

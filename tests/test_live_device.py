@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from offline.metrics import hit_f_measure
+from offline.metrics import hit_f_measure, joint_speed
+from offline.motion.bvh import read_bvh
 from offline.signals import drum_pattern
 from tests.cli_helpers import ROOT
 from tests.pulse_helpers import (
@@ -83,10 +84,10 @@ def test_live_capture_tracks_the_beats(
     pulse_server: PulseServer, groove: tuple[Path, np.ndarray, float], tmp_path: Path, cache: str
 ) -> None:
     path, truth, first = groove
-    out = tmp_path / "live.jsonl"
+    out, bvh = tmp_path / "live.jsonl", tmp_path / "live.bvh"
     proc = _dance(
         "live", "--device", "pulse", "--headless", "--duration", "21", "--events", str(out),
-        "--cache", cache, env=pulse_server.env,
+        "--bvh", str(bvh), "--cache", cache, env=pulse_server.env,
     )  # fmt: skip
     _wait_listening(proc)
     time.sleep(0.5)
@@ -109,6 +110,15 @@ def test_live_capture_tracks_the_beats(
     keys = np.array([e["t_s"] for e in events if e["type"] == "keypose"]) - offset
     keys = keys[(keys > lock) & (keys < truth[-1])]
     assert np.median(np.min(np.abs(keys[:, None] - truth[None, :]), axis=1)) <= 0.06
+    # the dance as drawn, recorded: 21 s of it; it danced to the groove, and once the groove
+    # ended (16 s after its start) it stood still within two beats
+    motion = read_bvh(bvh)
+    assert abs(motion.n_frames / motion.fps - 21.0) <= 0.3
+    speed = joint_speed(motion)
+    t = np.arange(motion.n_frames) / motion.fps - offset
+    assert np.median(speed[(t > lock) & (t < 15.0)]) > 0.15
+    end = 16.0 + 2 * 60.0 / 124.0
+    assert speed[(t > end) & (t < t[-1] - 0.1)].max() < 0.03
 
 
 def test_play_through_the_sink_is_heard(
