@@ -170,6 +170,13 @@ def _recorder(args: argparse.Namespace, picker: Picker) -> Recorder | None:
 
     if args.bvh is None:
         return None
+    if args.bvh == "-":
+        raise ParameterError(
+            "--bvh - : the recording goes to a file; name one, e.g. --bvh take.bvh"
+        )
+    audio = getattr(args, "audio", None)
+    if audio is not None and Path(audio).resolve() == Path(args.bvh).resolve():
+        raise ParameterError(f"--bvh {args.bvh!r} is the input audio file; name another file")
     check_output_path(args.bvh, what="BVH file")
     if (
         args.events is not None

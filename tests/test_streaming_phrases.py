@@ -242,3 +242,26 @@ def test_sigterm_during_play_saves_the_dance_so_far(tmp_path: Path, cache: str) 
     motion = read_bvh(bvh)
     assert 1.0 <= motion.n_frames / motion.fps <= 7.5
     assert sorted(p.name for p in tmp_path.iterdir()) == ["take.bvh"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["play", "{song}", "--fast", "--bvh", "-"], "--bvh"),
+        (["play", "{song}", "--fast", "--bvh", "nodir/x.bvh"], "nodir"),
+        (["play", "{song}", "--fast", "--bvh", "x.bvh", "--bvh-fps", "0"], "--bvh-fps"),
+        (["play", "{song}", "--fast", "--bvh", "{song}"], "input audio"),
+        (["render", "{song}", "-o", "x.mp4", "--bvh", "x.mp4"], "video's own path"),
+        (["render", "{song}", "-o", "x.mp4", "--bvh", "{song}"], "input audio"),
+    ],
+)
+def test_bad_recording_options(args: list[str], message: str, tmp_path: Path, cache: str) -> None:
+    """One line, exit 2, nothing written, the input untouched."""
+    song = tmp_path / "song.ogg"
+    song.write_bytes(DEMO.read_bytes())
+    r = run_dance(*(a.replace("{song}", str(song)) for a in args), "--cache", cache, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["song.ogg"]
+    assert song.read_bytes() == DEMO.read_bytes()

@@ -190,9 +190,13 @@ def render_video(
     out = Path(out)
     check_output_path(out, what="video")
     if bvh is not None:
+        if str(bvh) == "-":
+            raise ParameterError("--bvh - : the motion goes to a file; name one, e.g. --bvh d.bvh")
         check_output_path(bvh, what="BVH file")
         if Path(bvh).resolve() == out.resolve():
             raise ParameterError(f"--bvh {str(bvh)!r} is the video's own path; name another file")
+        if Path(bvh).resolve() == Path(audio).resolve():
+            raise ParameterError(f"--bvh {str(bvh)!r} is the input audio file; name another file")
     t0 = time.perf_counter()
     y, sr = load_audio(audio, sr=None)
     check_analysable(y, sr, what=repr(str(audio)))
