@@ -794,25 +794,22 @@ class Picker:
         move = self._build(prev, start, beats, s, kind, span, start_s, now_s)
         if move.seam is not None and not idle and prev is not None and prev.kind != "rest":
             # a seam whose blend would turn a joint faster than SEAM_PEAK_DEG_S: another
-            # edge, the gentlest of up to SEAM_TRIES (else the first)
-            tried = [move]
-            excluded = {start}
-            while tried[-1].seam is not None and _seam_peak_deg_s(tried[-1].seam) > SEAM_PEAK_DEG_S:
-                if len(tried) >= SEAM_TRIES:
-                    break
-                alt = self._choose(
-                    node, period_s, quantile, now_s, start_s, exclude=frozenset(excluded)
+            # edge, the gentlest of up to SEAM_TRIES (the first of equals)
+            def excess(m: Move) -> float:
+                return (
+                    0.0 if m.seam is None else max(0.0, _seam_peak_deg_s(m.seam) - SEAM_PEAK_DEG_S)
                 )
+
+            tried = [(excess(move), move)]
+            excluded = {start}
+            while tried[-1][0] > 0.0 and len(tried) < SEAM_TRIES:
+                alt = self._choose(node, period_s, quantile, now_s, start_s, frozenset(excluded))
                 if alt[0] in excluded:
                     break
                 excluded.add(alt[0])
-                tried.append(self._build(prev, *alt, start_s, now_s))
-            move = min(
-                tried,
-                key=lambda m: (
-                    0.0 if m.seam is None else max(0.0, _seam_peak_deg_s(m.seam) - SEAM_PEAK_DEG_S)
-                ),
-            )
+                other = self._build(prev, *alt, start_s, now_s)
+                tried.append((excess(other), other))
+            move = min(tried, key=lambda pair: pair[0])[1]
             kind = move.kind
             if len(tried) > 1:
                 self.fallbacks["gentler"] = self.fallbacks.get("gentler", 0) + 1
