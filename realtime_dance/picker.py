@@ -152,12 +152,15 @@ SHIFT_PERIOD_S: float = 7.0
 """... and the weight shifted from foot to foot this slowly [s] ..."""
 SHIFT_M: float = 0.012
 """... by this much [m] (the root only: the feet do not move)."""
-STOP_WEIGHT: float = 1.0
+STOP_WEIGHT: float = 2.0
 """Cost of a jump to a clip per share of its key-poses that are no visible stop: not
 within :data:`STOP_WINDOW_S` of a minimum of its joint speed
 (:func:`offline.metrics.motion_beats`). Salsa keeps moving through most of its weight-effort
 key-poses (a quarter are stops; the procedural moves 0.82); a dance watched on the beat
-needs stops there, which the offline synthesis's rhythm score over a whole slot favours."""
+needs stops there, which the offline synthesis's rhythm score over a whole slot favours.
+Measured on the drawn dance (alignment music -> motion, default library): 1.0 -> 2.0 raised
+the mean of five pieces 0.877 -> 0.896 and left five others as they were (0.852 -> 0.856);
+3.0 gave 0.887."""
 STOP_WINDOW_S: float = 0.05
 HALF_TIME_COST: float = 0.1
 HALF_JUMP_COST: float = 0.5
