@@ -6,7 +6,9 @@ samples played feeding the analysis), ``--no-audio-out`` (paced by the wall cloc
 device). Each pass drains *everything* pending in the ring, so after a stall the loop
 catches up in one go; beats are published by the tracker with their stream times, and
 the picker commits a move per beat. Key-poses are reported as they are played: when the
-audio clock passes the (last retimed) end of a move.
+audio clock passes the (last retimed) end of a move. Before the first beat the plan is
+kept ahead with idle moves; after :data:`SILENCE_S` of silence the dancer settles into a
+rest (beats are ignored until sound returns); ``record`` samples the dance as drawn.
 """
 
 from __future__ import annotations
