@@ -458,10 +458,10 @@ class Picker:
 
         Candidates are every key-pose node and every clip's first frame (where the shipped
         moves stand at home); a pose stands if both ankles are down
-        (:data:`STAND_FOOT_M` above the clip's lowest), no more than :data:`STAND_WIDTH_M`
-        apart, and both wrists are down (:data:`HANDS_DOWN_M`). ``node`` is the node the
-        dance plays on from after the rest (the clip's first for a first frame). Without
-        recognisable feet, every usable node is a rest pose.
+        (:data:`STAND_FOOT_M` above the lowest they go among the candidates), no more
+        than :data:`STAND_WIDTH_M` apart, and both wrists are down (:data:`HANDS_DOWN_M`).
+        ``node`` is the node the dance plays on from after the rest (the clip's first for a
+        first frame). Without recognisable feet, every usable node is a rest pose.
         """
         nc, t = graph.node_clip, graph.node_time_s
         if not self._ankles:
@@ -475,12 +475,13 @@ class Picker:
             if idx.size == 0:
                 continue
             m = clip.motion
-            everywhere = m.global_transforms()[1][:, self._ankles]  # (T, 2, 3)
-            floor = float(np.percentile(everywhere[..., _UP], 2))
             cand_t = np.concatenate([[0.0], t[idx]])
             cand_n = np.concatenate([[idx[0]], idx])
             pts = m.sample(cand_t).global_transforms()[1]  # (k, J, 3)
             at = pts[:, self._ankles]  # (k, 2, 3)
+            # the clip's floor: the lowest its ankles go over its key-poses (a sample of the
+            # clip; the whole clip's transforms would double the picker's start-up)
+            floor = float(np.percentile(at[..., _UP], 2))
             low = np.all(at[..., _UP] - floor <= STAND_FOOT_M, axis=1)
             apart = at[:, 0] - at[:, 1]
             apart[:, _UP] = 0.0
