@@ -19,7 +19,7 @@ picker
    ``b`` instead, and the next move is committed then;
 2. *commits* the move that starts at ``b``. **Phrases first** (:meth:`Picker._choose`):
    the clip plays on whenever its next key-pose (or one of the next :data:`MAX_SPAN`)
-   is one or two beats away at a stretch within [:data:`WIDE_MIN`, :data:`WIDE_MAX`],
+   is one or two beats away at a stretch within [:data:`CONT_MIN`, :data:`CONT_MAX`],
    unless the music or the rules ask to leave it: the repeat rule (the node played in the
    last :data:`REPEAT_S`), a run of :data:`MAX_RUN_S`, or an intensity change of
    :data:`CHANGE_Q` in quantile since the run began (the streaming path has no structure
@@ -97,6 +97,12 @@ HISTORY_S: float = 12.0
 WIDE_MIN: float = 0.8
 """Slowest stretch a move may take when every move within Eq. 22's range is a repeat."""
 WIDE_MAX: float = 1.25
+CONT_MIN: float = 0.75
+"""Slowest stretch at which a clip plays on to its next key-pose (a phrase goes on a little
+further than a jump may: it needs no seam) ..."""
+CONT_MAX: float = 1.35
+"""... and the fastest (salsa, whose key-poses come unevenly: jumps per beat 0.25 -> 0.22
+on city_blues_redfarn and 0.26 -> 0.22 on tttheme2 against [0.8, 1.25])."""
 OUTSIDE_WEIGHT: float = 10.0
 """Cost per unit of log stretch outside [:data:`STRETCH_MIN`, :data:`STRETCH_MAX`]: a move
 at 0.8 or 1.25 costs about one extra repeat (:data:`REPEAT_S`), so it is taken only to
@@ -561,7 +567,7 @@ class Picker:
     def _continuation(self, node: int, period_s: float) -> tuple[int, float, int] | None:
         """(beats, stretch, span) to play on from ``node`` in its clip, or None: the next
         key-pose (or one of the next :data:`MAX_SPAN`) one or two beats away at a stretch
-        within [:data:`WIDE_MIN`, :data:`WIDE_MAX`], the one nearest Eq. 22's range."""
+        within [:data:`CONT_MIN`, :data:`CONT_MAX`], the one nearest Eq. 22's range."""
         if not self._usable[node]:
             return None
         best: tuple[int, float, int] | None = None
@@ -569,7 +575,7 @@ class Picker:
         for span in range(1, MAX_SPAN + 1):
             for beats in (1, 2):
                 s = float(self._span_gap[span - 1, node]) / (beats * period_s)
-                if not WIDE_MIN <= s <= WIDE_MAX:
+                if not CONT_MIN <= s <= CONT_MAX:
                     continue
                 outside = max(np.log(s / STRETCH_MAX), np.log(STRETCH_MIN / s), 0.0)
                 cost = (

@@ -10,11 +10,11 @@ import pytest
 from offline.motion.database import MotionDatabase
 from offline.synthesis.graph import build_graph
 from realtime_dance.picker import (
+    CONT_MAX,
+    CONT_MIN,
     REPEAT_S,
     STRETCH_MAX,
     STRETCH_MIN,
-    WIDE_MAX,
-    WIDE_MIN,
     Picker,
 )
 
@@ -61,7 +61,7 @@ def test_every_key_pose_lands_on_a_beat(library: tuple) -> None:
     for m in regular:
         s = (m.c1_s - m.c0_s) / (m.beats * 0.5)
         # a jump keeps Eq. 22's range; playing a phrase on may stretch a little further
-        lo, hi = (STRETCH_MIN, STRETCH_MAX) if m.kind == "jump" else (WIDE_MIN, WIDE_MAX)
+        lo, hi = (STRETCH_MIN, STRETCH_MAX) if m.kind == "jump" else (CONT_MIN, CONT_MAX)
         assert lo - 1e-6 <= s <= hi + 1e-6, (m.kind, s)
 
 
