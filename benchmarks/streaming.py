@@ -355,25 +355,18 @@ def jump_stats(events: list[dict]) -> tuple[float, float, int]:
     """(jumps per beat, median run between jumps [beats], beats) of a session's events.
 
     From the ``keypose`` records (each move as played, final): a jump is a move that does
-    not start in the clip where the previous one stopped (another clip, or another place
-    in it); a run is the beats from one jump to the next.
+    not start in the clip where the previous one stopped (:func:`seam_times`); a run is the
+    beats from one jump to the next.
     """
     played = [e for e in events if e["type"] == "keypose"]
     beat_times = np.array([e["t_s"] for e in events if e["type"] == "beat"])
-    runs: list[int] = []
-    jumps = 0
-    run_start = played[0]["start_s"] if played else 0.0
-    for prev, e in itertools.pairwise(played):
-        same = e["clip"] == prev["clip"] and abs(e["clip_start_s"] - prev["clip_end_s"]) < 1e-3
-        if not same:
-            jumps += 1
-            inside = (beat_times >= run_start - 1e-3) & (beat_times < e["start_s"] - 1e-3)
-            runs.append(int(inside.sum()))
-            run_start = e["start_s"]
-    if played:
-        runs.append(int((beat_times >= run_start - 1e-3).sum()))
     n_beats = int(beat_times.size)
-    return jumps / max(1, n_beats), float(np.median(runs)) if runs else 0.0, n_beats
+    if not played:
+        return 0.0, 0.0, n_beats
+    seams = seam_times(events)
+    edges = np.concatenate([[played[0]["start_s"]], seams, [np.inf]]) - 1e-3
+    runs = np.histogram(beat_times, bins=edges)[0]
+    return seams.size / max(1, n_beats), float(np.median(runs)), n_beats
 
 
 def frame_jumps(motion) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -396,7 +389,8 @@ def source_jumps(db, fps: float) -> tuple[float, float]:  # type: ignore[no-unty
 
 
 def seam_times(events: list[dict]) -> np.ndarray:
-    """Start times [s] of the played moves that jump (see :func:`jump_stats`)."""
+    """Start times [s] of the played moves that jump: that do not start in the clip where
+    the previous one stopped (another clip, or another place in it)."""
     played = [e for e in events if e["type"] == "keypose"]
     return np.array(
         [

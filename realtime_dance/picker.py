@@ -237,8 +237,6 @@ class Move:
     kind : str
         ``"continue"``, ``"jump"``, ``"stretch"``, ``"nearest"`` or ``"idle"``.
     committed_at_s : float [s]
-    blend_from : int or None
-        Index (in :attr:`Picker.moves` numbering) of the move a jump blends out of.
     seam : Seam or None
         The offset blend of a jump, around ``start_s``.
     place : (np.ndarray, np.ndarray, np.ndarray)
@@ -254,7 +252,6 @@ class Move:
     beats: int
     kind: str
     committed_at_s: float
-    blend_from: int | None
     place: tuple[np.ndarray, np.ndarray, np.ndarray]
     index: int = 0
     beats_left: int = 1
@@ -517,9 +514,6 @@ class Picker:
         # clip playing on without a jump
         self._music_history: list[float] = []
         self.fallbacks: dict[str, int] = {}
-        self.reasons: dict[str, int] = {}
-        """Why the picker left a clip, per reason (``end``: no next key-pose fits; see
-        :meth:`_leave_reason`)."""
 
     @property
     def plan_end_s(self) -> float:
@@ -633,12 +627,8 @@ class Picker:
         if cont is not None:
             assert node is not None
             beats_c, s_c, span_c = cont
-            reason = self._leave_reason(node, beats_c, period_s, quantile, at_s)
-            if reason is None:
+            if self._leave_reason(node, beats_c, period_s, quantile, at_s) is None:
                 return node, beats_c, s_c, "continue", span_c
-        else:
-            reason = "end" if node is not None else "start"
-        self.reasons[reason] = self.reasons.get(reason, 0) + 1
         recent = self._recent(at_s)
         usage, run = self._clip_costs(at_s, period_s)
         if node is None:
@@ -723,15 +713,7 @@ class Picker:
             origin_w[_UP] = 0.0
             return _yaw_quat(0.0), root_c, origin_w
         root_w, q_w = self._root_of(prev, at_s)
-        turn = _yaw(q_w) - _yaw(q_c)
-        yaw = _yaw_quat(turn)
-        origin_w = root_w.copy()
-        return yaw, root_c, origin_w
-
-    def _joint_points(self, root: np.ndarray, rot: np.ndarray, joints: list[int]) -> np.ndarray:
-        """World positions (len(joints), 3) [m] of some joints of one pose."""
-        one = Motion(self.skeleton, 1.0, root[None, :], rot[None, :, :])
-        return one.global_transforms()[1][0, joints]
+        return _yaw_quat(_yaw(q_w) - _yaw(q_c)), root_c, root_w.copy()
 
     def _root_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Placed root position (3,) and root rotation (4,) of ``move`` at music time ``t_s``."""
@@ -772,7 +754,6 @@ class Picker:
             beats=beats,
             kind=kind,
             committed_at_s=now_s,
-            blend_from=(prev.index if prev is not None and jump else None),
             place=place,
             index=self._count,
             beats_left=beats,
@@ -978,7 +959,6 @@ class Picker:
             beats=1,
             kind="rest",
             committed_at_s=now_s,
-            blend_from=prev.index,
             place=self._placement(prev, clip, c, start),
             index=self._count,
         )

@@ -253,6 +253,7 @@ class _Drawer:
         self.bar = bar
         self.on_points = on_points
         self.frames = 0
+        self.parents = np.zeros(0, dtype=np.int64)  # of the drawn points; set by the mode
 
     def __call__(self, points: np.ndarray | None, flash: float, dt: float) -> None:
         from realtime_dance.render.window import framing_target
@@ -269,8 +270,6 @@ class _Drawer:
         self.enc.write(frame)
         self.bar.update(1)
         self.frames += 1
-
-    parents: np.ndarray = np.zeros(0, dtype=np.int64)
 
 
 def _render_offline(
