@@ -15,7 +15,7 @@ from offline import cqt as offline_cqt
 from offline import rhythm
 from offline.errors import ParameterError
 from offline.metrics import hit_f_measure
-from offline.signals import click_track, drum_pattern, offbeat_intro, swung_band
+from offline.signals import break_with_pickup, click_track, drum_pattern, offbeat_intro, swung_band
 from realtime_dance.stream.analysis import StreamAnalyzer
 from realtime_dance.stream.beats import FREE_S, MIN_LEAD_S, OnlineBeatTracker
 from realtime_dance.stream.cqt import SlidingCQT
@@ -372,6 +372,45 @@ def test_tracker_holds_the_beat_through_a_syncopated_passage() -> None:
     f, _, _ = hit_f_measure(truth[(truth > start) & (truth < end + 10.0)], t[inside])
     assert f >= 0.95
     assert an.tracker.phase_switches == 0
+
+
+def _ringing_chord(seconds: float, *, decay_s: float = 0.8) -> np.ndarray:
+    """A C major chord struck once and left to ring (exponential decay), as songs end."""
+    t = np.arange(round(seconds * SR)) / SR
+    hz = (261.6, 329.6, 392.0, 523.3)
+    y = sum(np.sin(2 * np.pi * f * t) for f in hz) * np.exp(-t / decay_s)
+    return (0.2 * y).astype(np.float32)
+
+
+def test_tracker_stops_publishing_when_the_last_chord_rings_out() -> None:
+    """A groove, then a chord on the next downbeat ringing for 6 s (far above the silence
+    that stops the beats for about 3 s): no beats are published three beats after it (the
+    beat after the chord still has its onset; then it must fade two beats in a row)."""
+    bpm = 120
+    period = 60.0 / bpm
+    groove, truth = drum_pattern(bpm, 20.0, sr=SR, style="rock", rng=np.random.default_rng(8))
+    y = np.concatenate([groove, _ringing_chord(6.0)])
+    end_s = groove.size / SR
+    an = StreamAnalyzer(SR)
+    t = np.array([b.t_s for b in an.push(y)])
+    assert t[t > end_s + 3.0 * period].size == 0
+    assert an.tracker.quiet_beats >= 3  # the grid was kept while the chord rang
+    f, _, _ = hit_f_measure(truth[truth > 6.0], t[(t > 6.0) & (t < end_s)])
+    assert f >= 0.95
+
+
+def test_tracker_keeps_publishing_through_a_break_of_pads() -> None:
+    """A breakdown where only a pad rings is few onsets but loud music: still beats."""
+    bpm = 120
+    y, truth, start_s, end_s = break_with_pickup(
+        bpm, before_beats=32, break_beats=8, after_beats=16, sr=SR, rng=np.random.default_rng(5)
+    )
+    an = StreamAnalyzer(SR)
+    t = np.array([b.t_s for b in an.push(y)])
+    inside = truth[(truth > start_s) & (truth < end_s)]
+    error_s = np.min(np.abs(inside[:, None] - t[None, :]), axis=1)
+    assert inside.size == 7 and np.all(error_s <= 0.07)  # every beat of the break
+    assert an.tracker.quiet_beats == 0
 
 
 def test_tracker_rejects_bad_parameters() -> None:

@@ -111,6 +111,21 @@ JUDGE_AFTER: int = 2
 """...on this many beats in a row, and lead the comb over :data:`LONG_S` too."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
+QUIET_PERIODS: float = 1.5
+"""Periods of envelope before a beat that must hold an onset for it to be published."""
+QUIET_RATIO: float = 0.05
+"""...an onset being at least this share of the typical beat's strongest onset (the median
+over the last :data:`PEAK_BEATS` beats); below it the beat is kept on the grid but not
+published. The envelope is log-compressed (Eq. 17), so 0.05 is far below a quiet verse
+after a loud chorus."""
+QUIET_DB: float = 30.0
+"""...and the sound either this far below the typical beat's loudest frame [dB]..."""
+FALL_DB: float = 3.0
+"""...or fading: the beat's loudest frame this far below the previous beat's, two beats in
+a row [dB]. A breakdown of pads has few onsets but holds its level after the drums stop;
+the last chord rings out."""
+PEAK_BEATS: int = 64
+"""Beats whose strongest onsets make the typical one (:data:`QUIET_RATIO`)."""
 
 
 @dataclass(frozen=True)
@@ -204,6 +219,13 @@ class OnlineBeatTracker:
         self._anchor_active = 0  # self._active at the last re-anchor
         self.swing: float | None = None  # the swing fraction, once sustained (SWING_VOTES)
         self._swing_votes = 0
+        self._peaks = np.zeros(PEAK_BEATS, dtype=np.float64)  # ring of beats' strongest onsets
+        self._n_peaks = 0
+        self._levels = np.zeros(PEAK_BEATS, dtype=np.float64)  # ring of beats' loudest frames
+        self._beat_level = 0.0  # loudest frame since the last beat was planned
+        self._last_level = 0.0  # the same for the beat before
+        self._falls = 0  # beats in a row whose loudest frame fell by FALL_DB
+        self.quiet_beats = 0  # beats kept on the grid but not published (no onsets)
 
     # -- envelope history -------------------------------------------------------------
     def _history(self, n: int) -> np.ndarray:
@@ -251,6 +273,7 @@ class OnlineBeatTracker:
                 return None
         else:
             self._quiet = 0
+        self._beat_level = max(self._beat_level, level)
         if self._active == 0 and level < SILENCE_LEVEL:
             return None  # nothing heard yet
         self._active += 1  # frames since the sound (re)started, short gaps included
@@ -347,10 +370,50 @@ class OnlineBeatTracker:
         beat = self._predict(x, first, lo, hi, period)
         reanchored = self.last_beat is None
         self.next_beat = beat
+        if self._quiet_grid(period):
+            self.quiet_beats += 1
+            return None
         self.n_beats += 1
         return Beat(
             beat / self.fps, now / self.fps, period / self.fps, self.n_beats - 1, reanchored
         )
+
+    def _quiet_grid(self, period: float) -> bool:
+        """Whether the music has no onsets left to carry the next beat.
+
+        The strongest onset of the last :data:`QUIET_PERIODS` periods against the
+        typical beat's (the median of the last :data:`PEAK_BEATS` beats' strongest
+        onsets, one period each): under :data:`QUIET_RATIO` of it, with the sound fading
+        (:data:`FALL_DB` two beats in a row) or far below the typical beat's
+        (:data:`QUIET_DB`), the next beat is not published. The grid is kept, so a beat
+        carried by onsets again continues it. This is the end of a song: the last chord
+        rings on, far above the silence that stops the beats (:data:`SILENCE_LEVEL`), for
+        two to eight beats in which there is nothing to dance to; the offline tracker
+        trims its beats to the onsets in the same way
+        (:func:`offline.rhythm.track_beats_frames`). A breakdown of pads has as few
+        onsets but holds its level, and keeps its beats.
+
+        Measured on the ten reference pieces: the beats published after the last
+        annotated one went from 3-7 to 1-5 per piece (several pieces end on a hit a beat
+        after it), the mean online F from 0.971 to 0.976; no beat inside the music was
+        lost but three in a stop-time break (0.5 s at -94 dB) of ``coconut_run2``.
+        Inside the music the onset ratio stays above 0.027; after the last beat it falls
+        under 0.02 two to five beats on.
+        """
+        have = min(self._active, self.n_frames)
+        one = self._history(max(1, min(have, round(period))))
+        loud, before = self._beat_level, self._last_level
+        self._beat_level, self._last_level = 0.0, loud
+        i = self._n_peaks % PEAK_BEATS
+        self._peaks[i], self._levels[i] = one.max(), loud
+        self._n_peaks += 1
+        self._falls = self._falls + 1 if loud < before * 10.0 ** (-FALL_DB / 20.0) else 0
+        m = min(self._n_peaks, PEAK_BEATS)
+        recent = float(self._history(max(1, min(have, round(QUIET_PERIODS * period)))).max())
+        if recent >= QUIET_RATIO * float(np.median(self._peaks[:m])):
+            return False
+        quiet = float(np.median(self._levels[:m])) * 10.0 ** (-QUIET_DB / 20.0)
+        return self._falls >= 2 or loud < quiet
 
     def _envelope(self, period: float) -> tuple[np.ndarray, int]:
         """The history as the offline tracker sees it, and its first frame.
