@@ -64,6 +64,14 @@ from offline.errors import DanceError
 from offline.motion.database import MotionDatabase, move_name
 from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul
 from offline.synthesis.candidates import STRETCHES
+from offline.synthesis.facing import (
+    headings_rad,
+    motion_weight,
+    pivots,
+    rest_heading_rad,
+    steer_pivoted,
+    yaw_quats,
+)
 from offline.synthesis.graph import MOVE_MIN, POSE_MIN, MotionGraph
 from offline.synthesis.transitions import (
     from_chart,
@@ -176,6 +184,10 @@ SEAM_PEAK_DEG_S: float = 900.0
 traded for a gentler edge, of up to :data:`SEAM_TRIES` [degrees/s; 15 degrees a frame at
 60 fps]."""
 SEAM_TRIES: int = 4
+FRONT_DT_S: float = 0.05
+"""Spacing of the facing correction's knots [s] (:meth:`Picker._publish`)."""
+FRONT_KEEP: int = 2400
+"""Knots kept (two minutes): :meth:`Picker.sample` is asked for recent times only."""
 SPIN_MATCH_DEG_S: float = 180.0
 """A jump needs the two poses' heading turning at rates this close [degrees/s]: the graph's
 velocity similarity (Eq. 24) is taken in the body's own frame and misses a spin, and a seam
@@ -367,6 +379,15 @@ class Picker:
             self._ankles = []
             self._wrists = []
             self._chest = None
+            body = None
+        self._body = None
+        try:
+            self._rest_heading: float | None = rest_heading_rad(first)
+            self._body = body if self._ankles else None  # a BodyMap
+        except (DanceError, KeyError):  # no hips to tell the front by: not steered
+            self._rest_heading = None
+        if not self._ankles:
+            self._rest_heading = None  # no feet to turn on: not steered
         usable = np.array([c.motion.skeleton.names == first.names for c in db.clips])
         nc = graph.node_clip
         n = nc.size
@@ -514,6 +535,19 @@ class Picker:
         # clip playing on without a jump
         self._music_history: list[float] = []
         self.fallbacks: dict[str, int] = {}
+        # knots of the facing correction (offline.synthesis.facing): music time [s], yaw
+        # [rad], shift [m] and the pivot [m] of each
+        self._front_t = np.zeros(0)
+        self._front_c = np.zeros(0)
+        self._front_tau = np.zeros((0, 3))
+        self._front_pivot = np.zeros(3)
+        self._front_points: np.ndarray | None = None  # the body points of the last knot
+        self.front: tuple[np.ndarray, np.ndarray, np.ndarray] = (
+            self._front_t,
+            self._front_c,
+            self._front_tau,
+        )
+        """The facing correction as last published, read by :meth:`sample` (as ``view``)."""
 
     @property
     def plan_end_s(self) -> float:
@@ -875,7 +909,7 @@ class Picker:
             move's middle beat or already past.
         """
         move = self._on_beat(beat_s, period_s, self._music_quantile(music_intensity), now_s)
-        self.view = tuple(self.moves)
+        self._publish()
         return move
 
     def _on_beat(
@@ -918,7 +952,7 @@ class Picker:
             start = max(self.plan_end_s, now_s) if self.moves else now_s
             out.append(self._commit(start, period_s, 0.0, now_s, idle=True))
         if out:
-            self.view = tuple(self.moves)
+            self._publish()
         return out
 
     @property
@@ -981,10 +1015,63 @@ class Picker:
         self._count += 1
         self.moves.append(move)
         self.fallbacks["rest"] = self.fallbacks.get("rest", 0) + 1
-        self.view = tuple(self.moves)
+        self._publish()
         return move
 
     # ------------------------------------------------------------------ poses
+    def _publish(self) -> None:
+        """Publish the plan (:attr:`view`) and its facing correction (:attr:`front`).
+
+        The correction of :func:`offline.synthesis.facing.steer_pivoted` (the offline
+        path's, :func:`~offline.synthesis.facing.face_front`) is computed every
+        :data:`FRONT_DT_S` from the last knot up to the end of the plan, on the heading and
+        the standing foot the plan has there (seams aside); knots once made never change,
+        so no frame already drawn changes. The first knot faces the first pose front.
+        """
+        view = tuple(self.moves)
+        if self._rest_heading is not None and self._body is not None and view:
+            first = not self._front_t.size
+            t_last = view[0].start_s - FRONT_DT_S if first else float(self._front_t[-1])
+            n = int(np.floor((view[-1].end_s - t_last) / FRONT_DT_S)) + 1
+            if n > 0:
+                times = t_last + FRONT_DT_S * np.arange(1, n + 1)
+                starts = np.array([m.start_s for m in view])
+                which = np.maximum(np.searchsorted(starts, times, side="right") - 1, 0)
+                poses = [
+                    self._pose_of(view[i], float(t)) for i, t in zip(which, times, strict=True)
+                ]
+                roots = np.array([p[0] for p in poses])
+                rots = np.array([p[1] for p in poses])
+                pts = self._body.points(Motion(self.skeleton, 1.0 / FRONT_DT_S, roots, rots))
+                piv = pivots(pts["l_ankle"], pts["r_ankle"])
+                h = headings_rad(rots[:, 0], self._rest_heading)
+                body_pts = np.stack(list(pts.values()), axis=1)
+                before = body_pts[:1] if self._front_points is None else self._front_points[None]
+                w = motion_weight(np.concatenate([before, body_pts]), FRONT_DT_S)[1:]
+                self._front_points = body_pts[-1]
+                if first:  # the first pose faces front where it stands
+                    c0 = float(h[0])
+                    shift0 = piv[0] - quat_apply(yaw_quats(np.array(-c0)), piv[0])
+                    pivot0 = piv[0]
+                else:
+                    c0, shift0, pivot0 = (
+                        float(self._front_c[-1]),
+                        self._front_tau[-1],
+                        self._front_pivot,
+                    )
+                c, tau = steer_pivoted(
+                    h, piv, FRONT_DT_S, c0_rad=c0, shift0_m=shift0, pivot0_m=pivot0, weight=w
+                )
+                keep = max(0, FRONT_KEEP - n)
+                self._front_t = np.concatenate([self._front_t[len(self._front_t) - keep :], times])
+                self._front_c = np.concatenate([self._front_c[len(self._front_c) - keep :], c])
+                self._front_tau = np.concatenate(
+                    [self._front_tau[len(self._front_tau) - keep :], tau]
+                )
+                self._front_pivot = piv[-1]
+                self.front = (self._front_t, self._front_c, self._front_tau)
+        self.view = view
+
     def _pose_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         motion = self.db.clips[move.clip].motion
         c = float(np.clip(move.clip_time(t_s), 0.0, motion.duration_s))
@@ -1070,6 +1157,14 @@ class Picker:
             nxt = view[i + 1]
             if nxt.seam is not None and 0.0 < nxt.start_s - t_s <= nxt.seam.before_s:
                 root, rot = nxt.seam.apply(root, rot, t_s - nxt.start_s)
+        knots_t, knots_c, knots_tau = self.front
+        if knots_t.size:
+            c = float(np.interp(t_s, knots_t, knots_c))
+            tau = np.array([np.interp(t_s, knots_t, knots_tau[:, k]) for k in range(3)])
+            turn = yaw_quats(np.array(-c))
+            root = quat_apply(turn, root) + tau
+            rot = rot.copy()
+            rot[0] = quat_mul(turn, rot[0])
         return root, rot
 
     def sample_motion(self, times_s: np.ndarray, fps: float) -> Motion:

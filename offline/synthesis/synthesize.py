@@ -40,6 +40,7 @@ from offline.synthesis.candidates import (
     make_slots,
     pinned_candidates,
 )
+from offline.synthesis.facing import face_front
 from offline.synthesis.intensity_match import MatchResult, best_sequence
 from offline.synthesis.transitions import join_pieces
 
@@ -490,6 +491,7 @@ def synthesize(
         blend_s=blend_s,
         rest_from_s=float(music.beats_s[-1]),
     )
+    motion = face_front(motion)  # towards the audience (offline.synthesis.facing)
     timings["transitions"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return Dance(motion, slots, chosen, seams, result.coefficient, used, timings, bans)

@@ -1,0 +1,255 @@
+"""Facing the audience: the dancer's heading steered softly back towards the camera (+z).
+
+The paper builds its dance from capture clips as they were recorded, and each clip's seam
+places the next clip at the heading the previous one ended on (§6, the root alignment of a
+transition), so the heading of a long dance wanders: measured on a 90 BPM streaming dance it
+was side-on or facing away 96 % of the time. Choreography is performed towards an audience,
+so both paths add one correction, a yaw about the root joint, after the dance is built:
+
+- the *heading* of a pose is the yaw of the body's forward axis (up x the left-to-right hip
+  vector, as :func:`offline.motion.body.body_frames`), read from the root rotation and the
+  rest pose's hip vector;
+- the correction ``c(t)`` follows the heading only where it has left a dead zone of
+  :data:`DEAD_DEG` around the front, at a rate proportional to the excess
+  (:data:`GAIN_PER_S`) and at most :data:`RATE_DEG_S` (or :data:`TURN_SHARE` of the
+  clip's own turn rate while it turns faster): a twist or a look to the side is the clip's own and
+  stays; a clip that turns and stays turned is brought back within a second or two; a spin
+  still spins.
+
+The correction turns the body about its standing foot (:func:`steer_pivoted`), so a
+planted foot stays planted and the root's path bends around it. It is causal
+(:func:`steer_front` reads no future heading), so the streaming picker computes the same
+thing as each move is committed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from offline.errors import ParameterError
+from offline.motion.body import map_skeleton
+from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul
+
+DEAD_DEG: float = 30.0
+"""Heading free of correction on either side of the front [degrees]."""
+GAIN_PER_S: float = 1.5
+"""Correction rate per radian outside the dead zone [1/s]."""
+RATE_DEG_S: float = 90.0
+"""Fastest correction outside a turn [degrees/s]."""
+
+PIVOT_SOFT_M: float = 0.02
+"""The pivot moves from one ankle to the other as their heights cross, over about this
+height difference [m] (:func:`pivots`)."""
+FULL_SPEED_M_S: float = 1.6
+"""Mean body-point speed at which the correction runs at full rate [m/s]
+(:func:`motion_weight`)."""
+STILL_WEIGHT: float = 0.1
+"""The correction's share when the body is still: a dancer resting side-on still turns to
+the front, at 9 deg/s."""
+TURN_SHARE: float = 0.4
+"""While the clip turns, the correction may add this share of its turn rate: a turn of 360
+degrees stays a turn (of 216-504 degrees), and a dancer who turns often still comes back.
+
+Measured on two offline CMU salsa dances and a streamed default-library dance (share of
+frames within 60 degrees of the camera; foot skating): uncorrected 0.27 / 0.30 / 0.13;
+dead zone 30, 90 deg/s and 0.4 of the turn 0.83 / 0.69 / 0.96 (skating 0.129 -> 0.144,
+0.269 -> 0.321, 0.0002 -> 0.0006); without the share of the turn 0.67 / 0.51 / 0.88;
+with 0.6, 0.95 / 0.75 / 1.0 but turns cut to a third."""
+
+_UP = 1  # y
+
+
+def rest_heading_rad(skeleton: Skeleton) -> float:
+    """Heading of the rest pose (every rotation the identity) [rad], 0 facing +z.
+
+    The forward axis is ``up x (right hip - left hip)`` (y up); its yaw is
+    ``atan2(forward_x, forward_z)``. A pose's heading is this plus the yaw of its root
+    rotation (:func:`headings_rad`).
+    """
+    one = np.zeros((1, skeleton.n_joints, 4))
+    one[..., 3] = 1.0
+    rest = Motion(skeleton, 30.0, np.zeros((1, 3)), one, name="rest")
+    pts = map_skeleton(skeleton).points(rest)
+    across = pts["r_hip"][0] - pts["l_hip"][0]
+    forward = np.cross([0.0, 1.0, 0.0], across)
+    return float(np.arctan2(forward[0], forward[2]))
+
+
+def root_yaw_rad(root_quats: np.ndarray) -> np.ndarray:
+    """Yaw about the vertical of root rotations ``(T, 4)`` (x, y, z, w) [rad], ``(T,)``."""
+    q = np.asarray(root_quats, dtype=np.float64)
+    return 2.0 * np.arctan2(q[..., _UP], q[..., 3])
+
+
+def headings_rad(root_quats: np.ndarray, rest_rad: float) -> np.ndarray:
+    """Body heading [rad] of poses with these root rotations ``(T, 4)``: ``(T,)``, wrapped."""
+    h = root_yaw_rad(root_quats) + rest_rad
+    return np.angle(np.exp(1j * h))
+
+
+def steer_front(
+    headings: np.ndarray,
+    dt_s: float,
+    c0_rad: float = 0.0,
+    weight: np.ndarray | None = None,
+) -> np.ndarray:
+    """The correction ``c`` [rad] for a heading sampled every ``dt_s`` [s], from ``c0_rad``.
+
+    ``c[k] = c[k-1] + dt * clip(GAIN * excess, +-RATE)`` where ``excess`` is how far the
+    corrected heading ``h[k] - c[k-1]`` (wrapped) lies outside +-:data:`DEAD_DEG`; while
+    the clip turns faster than ``RATE / TURN_SHARE``, the step is up to
+    :data:`TURN_SHARE` of its own turn instead.
+
+    Parameters
+    ----------
+    headings : np.ndarray [shape=(T,)] [rad]
+    dt_s : float > 0 [s]
+    c0_rad : float [rad]
+        The correction before the first sample (continuity across calls).
+    weight : np.ndarray [shape=(T,)] in [0, 1], optional
+        Scales each step (:func:`motion_weight`: no correction while the body is still).
+
+    Returns
+    -------
+    np.ndarray [shape=(T,)] [rad], not wrapped
+    """
+    if not dt_s > 0:
+        raise ParameterError(f"dt_s={dt_s!r} must be > 0 [s]")
+    h = np.asarray(headings, dtype=np.float64)
+    out = np.empty_like(h)
+    dead = np.radians(DEAD_DEG)
+    # the clip's own turn rate [rad per sample]: a turn may carry more correction
+    turn = np.abs(np.angle(np.exp(1j * np.diff(h, prepend=h[:1]))))
+    step = np.maximum(np.radians(RATE_DEG_S) * dt_s, TURN_SHARE * turn)
+    if weight is not None:
+        step = step * np.clip(np.asarray(weight, dtype=np.float64), 0.0, 1.0)
+    c = float(c0_rad)
+    for k in range(h.size):
+        d = float(np.angle(np.exp(1j * (h[k] - c))))
+        excess = max(0.0, abs(d) - dead)
+        if excess > 0.0:
+            grow = max(GAIN_PER_S * excess * dt_s, TURN_SHARE * float(turn[k]))
+            c += float(np.sign(d)) * min(float(step[k]), grow)
+        out[k] = c
+    return out
+
+
+def yaw_quats(angles_rad: np.ndarray) -> np.ndarray:
+    """Rotations about the vertical by ``angles_rad`` ``(T,)``: ``(T, 4)`` (x, y, z, w)."""
+    a = 0.5 * np.asarray(angles_rad, dtype=np.float64)
+    q = np.zeros((*a.shape, 4))
+    q[..., _UP] = np.sin(a)
+    q[..., 3] = np.cos(a)
+    return q
+
+
+def motion_weight(points_m: np.ndarray, dt_s: float) -> np.ndarray:
+    """How much correction each sample may carry: the body's own speed, ``(T,)`` in [0, 1].
+
+    The mean speed of the body points ``(T, P, 3)`` [m] (backward differences) over
+    :data:`FULL_SPEED_M_S`, clipped to [:data:`STILL_WEIGHT`, 1]. A key-pose is a stop of
+    the whole body (Laban's weight effort, §4.2); turning the body there moves the hands,
+    0.5 m from the axis, at 0.8 m/s per 90 deg/s and blurs the stop, so the correction is
+    carried by the motion itself. Measured on six streamed default-library dances (beat
+    alignment of the drawn motion, music -> motion, mean): uncorrected 0.883 (front share
+    0.09-0.98, mean 0.54); unweighted 0.878 (front 0.96-1.0); weighted 0.883 (front
+    0.85-1.0, mean 0.94).
+    """
+    p = np.asarray(points_m, dtype=np.float64)
+    if p.shape[0] < 2:
+        return np.full(p.shape[0], STILL_WEIGHT)
+    v = np.linalg.norm(np.diff(p, axis=0), axis=-1).mean(axis=1) / dt_s
+    return np.clip(np.concatenate([v[:1], v]) / FULL_SPEED_M_S, STILL_WEIGHT, 1.0)
+
+
+def pivots(l_ankle: np.ndarray, r_ankle: np.ndarray) -> np.ndarray:
+    """The point the correction turns about: the lower ankle, on the floor, ``(T, 3)`` [m].
+
+    A soft choice (a logistic weight of the height difference, :data:`PIVOT_SOFT_M`), so
+    the pivot glides from foot to foot instead of jumping: both ankles ``(T, 3)``, y up.
+    """
+    lo, ro = np.asarray(l_ankle, dtype=np.float64), np.asarray(r_ankle, dtype=np.float64)
+    z = np.clip((lo[:, 1] - ro[:, 1]) / PIVOT_SOFT_M, -50.0, 50.0)
+    w = 1.0 / (1.0 + np.exp(z))  # the left foot's share: 1 when it is the lower one
+    out = w[:, None] * lo + (1.0 - w[:, None]) * ro
+    out[:, 1] = 0.0
+    return out
+
+
+def steer_pivoted(
+    headings: np.ndarray,
+    pivot_m: np.ndarray,
+    dt_s: float,
+    *,
+    c0_rad: float,
+    shift0_m: np.ndarray,
+    pivot0_m: np.ndarray | None = None,
+    weight: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The correction's yaw ``c`` [rad] and shift ``tau`` [m] for each sample.
+
+    A pose ``p`` is drawn at ``R(-c) p + tau``. Each step turns the body by the change of
+    ``c`` about the pivot (:func:`pivots`) of the previous sample, so a planted foot stays
+    where it is and the root moves around it, as a dancer turns on the standing foot:
+    ``tau_k = tau_{k-1} + (R(-c_{k-1}) - R(-c_k)) f_{k-1}``. (Turning about the root
+    instead made the CMU salsa dances slide their feet on 0.39-0.61 of the frames, against
+    0.13-0.27 uncorrected.)
+
+    Parameters
+    ----------
+    headings : np.ndarray [shape=(T,)] [rad]
+    pivot_m : np.ndarray [shape=(T, 3)] [m]
+    dt_s : float > 0 [s]
+    c0_rad : float [rad]
+        The correction before the first sample.
+    shift0_m : np.ndarray [shape=(3,)] [m]
+        The shift before the first sample.
+    pivot0_m : np.ndarray [shape=(3,)] [m], optional
+        The pivot before the first sample (default: the first sample's).
+    weight : np.ndarray [shape=(T,)], optional
+        :func:`steer_front`'s.
+
+    Returns
+    -------
+    c : np.ndarray [shape=(T,)] [rad]
+    tau : np.ndarray [shape=(T, 3)] [m]
+    """
+    c = steer_front(headings, dt_s, c0_rad, weight)
+    f = np.asarray(pivot_m, dtype=np.float64)
+    f_prev = np.concatenate([f[:1] if pivot0_m is None else np.asarray(pivot0_m)[None], f[:-1]])
+    c_prev = np.concatenate([[c0_rad], c[:-1]])
+    step = quat_apply(yaw_quats(-c_prev), f_prev) - quat_apply(yaw_quats(-c), f_prev)
+    tau = np.asarray(shift0_m, dtype=np.float64)[None, :] + np.cumsum(step, axis=0)
+    return c, tau
+
+
+def face_front(motion: Motion) -> Motion:
+    """``motion`` turned so that it faces the camera (+z) (module notes).
+
+    Parameters
+    ----------
+    motion : Motion
+        y up; its root joint is joint 0.
+
+    Returns
+    -------
+    Motion
+        Same skeleton and frame rate; each frame turned by ``-c(t)`` about the standing
+        foot (:func:`steer_pivoted`), ``c`` starting at the first pose's heading (it faces
+        front).
+    """
+    if motion.n_frames == 0:
+        return motion
+    body = map_skeleton(motion.skeleton, name=motion.name)
+    pts = body.points(motion)
+    h = headings_rad(motion.rotations[:, 0], rest_heading_rad(motion.skeleton))
+    piv = pivots(pts["l_ankle"], pts["r_ankle"])
+    c0 = float(h[0])
+    shift0 = piv[0] - quat_apply(yaw_quats(np.array(-c0)), piv[0])  # the first pose stays put
+    w = motion_weight(np.stack(list(pts.values()), axis=1), 1.0 / motion.fps)
+    c, tau = steer_pivoted(h, piv, 1.0 / motion.fps, c0_rad=c0, shift0_m=shift0, weight=w)
+    turn = yaw_quats(-c)
+    rot = motion.rotations.copy()
+    rot[:, 0] = quat_mul(turn, rot[:, 0])
+    root = quat_apply(turn, motion.root_positions) + tau
+    return motion._with(rotations=rot, root_positions=root)
