@@ -186,6 +186,8 @@ traded for a gentler edge, of up to :data:`SEAM_TRIES` [degrees/s; 15 degrees a 
 SEAM_TRIES: int = 4
 FRONT_DT_S: float = 0.05
 """Spacing of the facing correction's knots [s] (:meth:`Picker._publish`)."""
+FRONT_AHEAD_S: float = 8.0
+"""The correction is computed at most this far into the last move [s]."""
 FRONT_KEEP: int = 2400
 """Knots kept (two minutes): :meth:`Picker.sample` is asked for recent times only."""
 SPIN_MATCH_DEG_S: float = 180.0
@@ -1032,7 +1034,10 @@ class Picker:
         if self._rest_heading is not None and self._body is not None and view:
             first = not self._front_t.size
             t_last = view[0].start_s - FRONT_DT_S if first else float(self._front_t[-1])
-            n = int(np.floor((view[-1].end_s - t_last) / FRONT_DT_S)) + 1
+            # up to the plan's end, but not through an hour's rest: FRONT_AHEAD_S into the
+            # last move at most (later times hold the last knot's correction)
+            end = min(view[-1].end_s, view[-1].start_s + FRONT_AHEAD_S)
+            n = int(np.floor((end - t_last) / FRONT_DT_S)) + 1
             if n > 0:
                 times = t_last + FRONT_DT_S * np.arange(1, n + 1)
                 starts = np.array([m.start_s for m in view])

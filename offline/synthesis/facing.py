@@ -43,9 +43,9 @@ height difference [m] (:func:`pivots`)."""
 FULL_SPEED_M_S: float = 1.6
 """Mean body-point speed at which the correction runs at full rate [m/s]
 (:func:`motion_weight`)."""
-STILL_WEIGHT: float = 0.1
-"""The correction's share when the body is still: a dancer resting side-on still turns to
-the front, at 9 deg/s."""
+STILL_WEIGHT: float = 0.0
+"""The correction's share when the body is still: none, so that a rest is still (a dancer
+resting side-on stays so; measured with 0.1, 9 deg/s, the resting hands moved 8 cm/s)."""
 TURN_SHARE: float = 0.4
 """While the clip turns, the correction may add this share of its turn rate: a turn of 360
 degrees stays a turn (of 216-504 degrees), and a dancer who turns often still comes back.
