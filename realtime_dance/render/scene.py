@@ -47,6 +47,29 @@ DEFAULT_FOV_Y_DEG = 40.0
 SMOOTHING_S = 0.5
 """Time constant of the camera's follow [s] (see :meth:`Camera.update`)."""
 
+FRAME_SHARE = 0.71
+"""The pose's height over the frame's height that :class:`Framer` aims at (60-75 %; its
+envelope only errs smaller)."""
+FRAME_WIDTH_SHARE = 0.9
+"""...and at most this share of the frame's width."""
+EXTENT_RELEASE_S = 0.3
+"""Time constant at which the framed size shrinks after arms come down [s] (it grows at
+once)."""
+ZOOM_OUT_S = 0.08
+ZOOM_IN_S = 0.3
+"""Time constants of the camera distance: out at once, so nothing leaves the frame; in a
+little slower [s]. Measured on three dances at 1280x720, 30 fps (a streamed and an offline
+default-library dance, an offline CMU salsa dance): the pose's height 60-75 % of the frame
+on 97 / 99 / 96 % of the frames, every point inside on all; with a 2 s release and 1.5 s
+in, 84 / 92 / 80 %."""
+FLOOR_RISE_M_S = 0.01
+"""How fast the drawn floor may rise to the lowest point [m/s] (it sinks at once): a jump
+does not lift the floor."""
+ORBIT_RETURN_S = 8.0
+"""After the last arrow key, the camera returns to the front view..."""
+ORBIT_EASE_S = 1.5
+"""...with this time constant [s]."""
+
 PITCH_RANGE_RAD = (-0.2, 1.45)
 """Allowed pitch: a little from below up to nearly straight down (not exactly: up is y)."""
 
@@ -133,10 +156,11 @@ GRID_GLSL = """
 in vec3 in_pos;       // grid lines on y = 0 around the origin [m]
 uniform mat4 u_view_proj;
 uniform vec2 u_offset;  // shift in (x, z), a whole number of grid spacings [m]
+uniform float u_floor;  // height of the floor [m]
 out vec2 v_xz;
 
 void main() {
-    vec3 world = in_pos + vec3(u_offset.x, 0.0, u_offset.y);
+    vec3 world = in_pos + vec3(u_offset.x, u_floor, u_offset.y);
     v_xz = world.xz;
     gl_Position = u_view_proj * vec4(world, 1.0);
 }
@@ -491,6 +515,80 @@ class Camera:
         return np.stack([(ndc[:, 0] + 1.0) * 0.5 * width, (1.0 - ndc[:, 1]) * 0.5 * height], 1)
 
 
+class Framer:
+    """Keeps a dancer framed: the camera follows, zooms and finds the floor (issue 14).
+
+    Every frame :meth:`update` takes the drawn points. The camera looks at the root's
+    ground position at the pose's middle height (through the critically damped follow of
+    :meth:`Camera.update`, so the hips' sway does not shake it). The pose is projected
+    with the camera as it is; its height there over :data:`FRAME_SHARE` (or its width over
+    :data:`FRAME_WIDTH_SHARE`), times the distance, is the distance that frames it, with
+    perspective, pitch and depth included. That size grows at once and shrinks with
+    :data:`EXTENT_RELEASE_S`, and the distance follows it with :data:`ZOOM_OUT_S` /
+    :data:`ZOOM_IN_S`. The floor is the lowest point seen, rising at
+    most :data:`FLOOR_RISE_M_S`. An arrow-key orbit (:meth:`user_orbit`) holds for
+    :data:`ORBIT_RETURN_S`, then the view eases back to the front.
+
+    Parameters
+    ----------
+    camera : Camera
+
+    Attributes
+    ----------
+    floor_y : float [m]
+        Where to draw the floor (0 before the first update).
+    """
+
+    def __init__(self, camera: Camera) -> None:
+        self.camera = camera
+        self.floor_y = 0.0
+        self._size: float | None = None  # the distance that frames the pose [m], enveloped
+        self._idle_s = math.inf  # since the last arrow key [s]
+
+    def user_orbit(self) -> None:
+        """The user turned the camera: keep that view for :data:`ORBIT_RETURN_S`."""
+        self._idle_s = 0.0
+
+    def update(self, points: np.ndarray, dt_s: float, aspect: float) -> None:
+        """Follow the pose ``points`` ``(P, 3)`` [m] ``dt_s`` [s] on, for a frame ``aspect``."""
+        cam = self.camera
+        lo, hi = float(points[:, 1].min()), float(points[:, 1].max())
+        first = self._size is None
+        self.floor_y = lo if first else min(lo, self.floor_y + FLOOR_RISE_M_S * dt_s)
+        root = points[0]
+        target = np.array([root[0], 0.5 * (lo + hi), root[2]])
+        if first:
+            cam.look_at(target)
+        else:
+            cam.update(target, dt_s)
+        # the picture's size of the pose from here, times the distance: what the distance
+        # must divide to give the wanted share (perspective, pitch and depth included)
+        px = cam.project(points, round(1000 * aspect), 1000)
+        size = (
+            max(
+                float(np.ptp(px[:, 1])) / 1000.0 / FRAME_SHARE,
+                float(np.ptp(px[:, 0])) / (1000.0 * aspect) / FRAME_WIDTH_SHARE,
+            )
+            * cam.distance_m
+        )
+        if self._size is None or size > self._size:
+            self._size = size  # grows at once
+        else:
+            self._size += (size - self._size) * (1.0 - math.exp(-dt_s / EXTENT_RELEASE_S))
+        goal = max(self._size, cam.near_m * 4.0)
+        if first:
+            cam.distance_m = goal
+        else:
+            tau = ZOOM_OUT_S if goal > cam.distance_m else ZOOM_IN_S
+            cam.distance_m += (goal - cam.distance_m) * (1.0 - math.exp(-dt_s / tau))
+        self._idle_s += dt_s
+        if self._idle_s > ORBIT_RETURN_S:
+            k = 1.0 - math.exp(-dt_s / ORBIT_EASE_S)
+            yaw = math.remainder(cam.yaw_rad, 2.0 * math.pi)
+            cam.yaw_rad = float((yaw - k * yaw) % (2.0 * math.pi))
+            cam.pitch_rad += k * (DEFAULT_PITCH_RAD - cam.pitch_rad)
+
+
 def _check_pose(positions: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Validated ``(positions float64 (J, 3), parents int64 (J,))``; raises ParameterError."""
     pos = np.asarray(positions)
@@ -554,7 +652,8 @@ class SkeletonScene:
             ["u_view_proj", "u_stretch", "u_color", "u_light_dir", "u_ambient"],
         )
         self._grid_u = _uniforms(
-            self.grid_program, ["u_view_proj", "u_offset", "u_center", "u_radius", "u_color"]
+            self.grid_program,
+            ["u_view_proj", "u_offset", "u_floor", "u_center", "u_radius", "u_color"],
         )
         self._shadow_u = _uniforms(
             self.shadow_program, ["u_view_proj", "u_center", "u_radius", "u_alpha"]
@@ -616,6 +715,7 @@ class SkeletonScene:
         size: tuple[int, int],
         camera: Camera,
         flash: float = 0.0,
+        floor_y: float = 0.0,
     ) -> None:
         """Clear the viewport of the bound framebuffer and draw one pose into it.
 
@@ -635,6 +735,8 @@ class SkeletonScene:
         flash : float in [0, 1]
             Beat indicator: tints bones, joints and the grid towards ``flash_color``
             (clipped to [0, 1]).
+        floor_y : float [m]
+            Height of the floor grid and the shadow (:attr:`Framer.floor_y`).
 
         Raises
         ------
@@ -681,6 +783,7 @@ class SkeletonScene:
         grid["u_view_proj"].write(view_proj)
         snapped = np.round(target[[0, 2]] / GRID_SPACING_M) * GRID_SPACING_M
         grid["u_offset"].value = (float(snapped[0]), float(snapped[1]))
+        grid["u_floor"].value = float(floor_y)
         grid["u_center"].value = (float(target[0]), float(target[2]))
         r, g, b, a = self.grid_color
         rgb = self._tint((r, g, b), 0.6 * flash)
@@ -690,7 +793,7 @@ class SkeletonScene:
         root = pos[int(np.flatnonzero(par == -1)[0])]
         shadow = self._shadow_u
         shadow["u_view_proj"].write(view_proj)
-        shadow["u_center"].value = (float(root[0]), SHADOW_LIFT_M, float(root[2]))
+        shadow["u_center"].value = (float(root[0]), float(floor_y) + SHADOW_LIFT_M, float(root[2]))
         self.shadow_vao.render(moderngl.TRIANGLE_STRIP)
 
     def _tint(self, color: Sequence[float], amount: float) -> tuple[float, float, float]:
@@ -803,15 +906,28 @@ class OffscreenRenderer:
             self.ctx.release()
             raise
         self.camera = Camera()
+        self.framer = Framer(self.camera)
         self._released = False
         self._pixels = np.empty((self.height, self.width, 3), dtype=np.uint8)
 
-    def draw(self, positions: np.ndarray, parents: np.ndarray, *, flash: float = 0.0) -> None:
+    def draw(
+        self,
+        positions: np.ndarray,
+        parents: np.ndarray,
+        *,
+        flash: float = 0.0,
+        floor_y: float = 0.0,
+    ) -> None:
         """Draw one pose into the framebuffer without reading it back (see :meth:`render`)."""
         self.fbo.use()
         self.ctx.viewport = (0, 0, self.width, self.height)
         self.scene.draw(
-            positions, parents, size=(self.width, self.height), camera=self.camera, flash=flash
+            positions,
+            parents,
+            size=(self.width, self.height),
+            camera=self.camera,
+            flash=flash,
+            floor_y=floor_y,
         )
 
     def read(self) -> np.ndarray:
@@ -822,7 +938,12 @@ class OffscreenRenderer:
         return self._pixels[::-1].copy()  # GL rows run bottom-up
 
     def render(
-        self, positions: np.ndarray, parents: np.ndarray, *, flash: float = 0.0
+        self,
+        positions: np.ndarray,
+        parents: np.ndarray,
+        *,
+        flash: float = 0.0,
+        floor_y: float = 0.0,
     ) -> np.ndarray:
         """One frame of a pose.
 
@@ -832,13 +953,15 @@ class OffscreenRenderer:
         parents : np.ndarray [shape=(J,)], int, -1 for the root
         flash : float in [0, 1]
             Beat indicator (see :meth:`SkeletonScene.draw`).
+        floor_y : float [m]
+            Height of the floor (see :meth:`SkeletonScene.draw`).
 
         Returns
         -------
         np.ndarray [shape=(height, width, 3)], uint8
             RGB, top row first (ready for a video encoder or an image file).
         """
-        self.draw(positions, parents, flash=flash)
+        self.draw(positions, parents, flash=flash, floor_y=floor_y)
         return self.read()
 
     def release(self) -> None:

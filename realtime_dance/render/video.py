@@ -256,12 +256,10 @@ class _Drawer:
         self.parents = np.zeros(0, dtype=np.int64)  # of the drawn points; set by the mode
 
     def __call__(self, points: np.ndarray | None, flash: float, dt: float) -> None:
-        from realtime_dance.render.window import framing_target
-
         r = self.renderer
         if points is not None:
-            r.camera.update(framing_target(points), dt)
-            frame = r.render(points, self.parents, flash=flash)
+            r.framer.update(points, dt, r.width / r.height)
+            frame = r.render(points, self.parents, flash=flash, floor_y=r.framer.floor_y)
         else:  # nothing planned yet: the empty stage
             frame = np.empty((r.height, r.width, 3), dtype=np.uint8)
             frame[:] = np.round(255 * np.asarray(r.scene.background[:3]))

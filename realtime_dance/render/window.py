@@ -4,8 +4,9 @@ The window runs on the main thread (glfw wants it) and never waits on the analys
 which runs in its own thread: every frame it reads the clock, asks the picker for the
 planned pose at that time (the picker publishes its plan as an immutable snapshot),
 draws, and swaps at the display rate. Keys: space pauses and resumes a replay, the arrow
-keys orbit the camera, Esc or q quits; the window can be resized. The title shows the
-tempo and the clip being danced; the floor flashes on each beat.
+keys orbit the camera (it returns to the front view 8 s after the last), Esc or q quits;
+the window can be resized. The title shows the tempo and the clip being danced; the floor
+flashes on each beat.
 """
 
 from __future__ import annotations
@@ -57,12 +58,6 @@ class SmoothClock:
         return float(self._shown)
 
 
-def framing_target(points: np.ndarray) -> np.ndarray:
-    """Where the camera looks: above the root, half-way up the body [m] (any skeleton size)."""
-    root = points[0]
-    return np.array([root[0], 0.5 * (points[:, 1].min() + points[:, 1].max()), root[2]])
-
-
 def beat_flash(t_s: float, beats_s: tuple[float, ...]) -> float:
     """1 on a beat, decaying over :data:`FLASH_S` [s]; 0 before the first beat."""
     past = [b for b in beats_s if b <= t_s]
@@ -94,7 +89,7 @@ class DanceWindow:
         import glfw
         import moderngl
 
-        from realtime_dance.render.scene import Camera, SkeletonScene
+        from realtime_dance.render.scene import Camera, Framer, SkeletonScene
 
         self._glfw = glfw
         if not glfw.init():
@@ -118,6 +113,7 @@ class DanceWindow:
         self.ctx = moderngl.create_context(require=330)
         self.scene = SkeletonScene(self.ctx)
         self.camera = Camera()
+        self.framer = Framer(self.camera)
         self.paused = False
         self.on_pause: Callable[[bool], None] | None = None
         self._title = title
@@ -135,12 +131,16 @@ class DanceWindow:
             self.on_pause(self.paused)
         elif key == glfw.KEY_LEFT:
             self.camera.orbit(-ORBIT_STEP_RAD, 0.0)
+            self.framer.user_orbit()
         elif key == glfw.KEY_RIGHT:
             self.camera.orbit(ORBIT_STEP_RAD, 0.0)
+            self.framer.user_orbit()
         elif key == glfw.KEY_UP:
             self.camera.orbit(0.0, ORBIT_STEP_RAD)
+            self.framer.user_orbit()
         elif key == glfw.KEY_DOWN:
             self.camera.orbit(0.0, -ORBIT_STEP_RAD)
+            self.framer.user_orbit()
 
     @property
     def should_close(self) -> bool:
@@ -185,13 +185,14 @@ class DanceWindow:
                 self.ctx.screen.use()
                 self.ctx.viewport = (0, 0, width, height)
                 if points is not None:
-                    self.camera.update(framing_target(points), dt)
+                    self.framer.update(points, dt, width / height)
                     self.scene.draw(
                         points,
                         parents,
                         size=(width, height),
                         camera=self.camera,
                         flash=beat_flash(t, beats()),
+                        floor_y=self.framer.floor_y,
                     )
                 else:
                     self.ctx.clear(*self.scene.background)
