@@ -73,7 +73,7 @@ def run_with_window(
     it ends the session.
     """
     from realtime_dance.audio_io import PacedFeeder, PlaybackStream
-    from realtime_dance.render.pose import pose_points, skeleton_parents
+    from realtime_dance.render.pose import body_layout, pose_points, skeleton_parents
     from realtime_dance.render.window import DanceWindow, SmoothClock
     from realtime_dance.session import LiveStatus, run_session
 
@@ -113,6 +113,7 @@ def run_with_window(
             SmoothClock(source.clock_s),
             points_at,
             skeleton_parents(picker.skeleton),
+            layout=body_layout(picker.skeleton),
             beats=lambda: status.beats_s,
             title=title,
             done=status.finished.is_set,

@@ -14,15 +14,22 @@ from typing import Any
 
 import numpy as np
 import pytest
+from motion_helpers import cmu_like_skeleton
+from scipy.spatial.transform import Rotation
 
 from offline.errors import ParameterError
 from realtime_dance.render import DisplayError
+from realtime_dance.render.pose import BodyLayout, body_layout, pose_points, skeleton_parents
 from realtime_dance.render.scene import (
     BONE_RADIUS_PER_M,
+    FOOT_SHADOW_ALPHA,
+    FOOT_SHADOW_FADE_M,
     JOINT_RADIUS_RANGE_M,
     JOINT_RADIUS_SCALE,
     Camera,
+    Framer,
     OffscreenRenderer,
+    foot_shadow_alpha,
 )
 
 WIDTH, HEIGHT = 160, 120
@@ -204,10 +211,79 @@ def test_frames_create_no_gpu_objects(
         pose[7] = pose[6]  # a zero-length bone now and then is skipped, not drawn
         renderer.camera.update(pose[0], 1.0 / 60)
         renderer.render(pose, T_PARENTS, flash=(i % 10) / 9)
+    sk, layout = _body()
+    for i in range(50):  # the body with volume: its bars, head and visor as well
+        yaw = Rotation.from_euler("y", 7.0 * i, degrees=True).as_quat()
+        points = _body_points(sk, yaw)
+        renderer.framer.update(points, 1.0 / 60, WIDTH / HEIGHT)
+        renderer.render(points, skeleton_parents(sk), layout=layout, floor_y=0.0)
     assert made == []
     after = {k: (v, v.glo) for k, v in vars(scene).items() if hasattr(v, "glo")}
     assert all(after[k][0] is v and after[k][1] == glo for k, (v, glo) in before.items())
     assert ctx.error == "GL_NO_ERROR"
+
+
+def _body() -> tuple[Any, BodyLayout]:
+    sk = cmu_like_skeleton()
+    layout = body_layout(sk)
+    assert layout is not None
+    return sk, layout
+
+
+def _body_points(sk: Any, root_quat: np.ndarray) -> np.ndarray:
+    """The test skeleton's rest pose, feet on the floor, its root turned by ``root_quat``."""
+    rot = np.zeros((sk.n_joints, 4))
+    rot[:, 3] = 1.0
+    rot[0] = root_quat
+    pts = pose_points(sk, np.array([0.0, 0.0, 0.0]), rot)
+    return pts - np.array([0.0, pts[:, 1].min(), 0.0])
+
+
+def test_body_layout_of_a_cmu_skeleton() -> None:
+    sk, layout = _body()
+    r = layout.radii_m
+    thigh, shin = r[sk.index("lShin")], r[sk.index("lFoot")]  # bones ending at knee, ankle
+    assert thigh[0] > shin[0] > 0
+    assert r[sk.index("head")][0] < 0  # above the neck: the head sphere stands for it
+    assert layout.hips == (sk.index("lThigh"), sk.index("rThigh"))
+    assert len(layout.bars) == 2
+
+
+def test_the_body_has_a_front(renderer: OffscreenRenderer) -> None:
+    """Facing the camera the visor shows; facing away it is hidden behind the head."""
+    sk, layout = _body()
+    accent = []
+    for yaw_deg in (0.0, 180.0):
+        points = _body_points(sk, Rotation.from_euler("y", yaw_deg, degrees=True).as_quat())
+        renderer.camera = Camera()
+        renderer.framer = Framer(renderer.camera)
+        renderer.framer.update(points, 1.0 / 30, WIDTH / HEIGHT)
+        img = renderer.render(points, skeleton_parents(sk), layout=layout).astype(int)
+        cyan = (img[..., 2] - img[..., 0] > 60) & (img[..., 1] - img[..., 0] > 60)
+        accent.append(int(cyan.sum()))
+    assert accent[0] >= 6 and accent[1] == 0, accent
+
+
+def test_a_planted_foot_has_a_contact_shadow(renderer: OffscreenRenderer) -> None:
+    """Seen from above, the floor beside a planted foot is darker with the body's contact
+    shadows than without (the thin skeleton has only the blob under the root); a foot
+    lifted by the fade height casts none."""
+    sk, layout = _body()
+    rest = np.tile([0.0, 0.0, 0.0, 1.0], (sk.n_joints, 1))
+    points = pose_points(sk, sk.offsets[0], rest)  # stands on y = 0.01
+    floor = float(points[:, 1].min())
+    ankle = points[sk.index("lFoot")]
+    spot = np.array([[ankle[0] + 0.08, floor, ankle[2]]])  # beside the foot, outside
+    level = []
+    for body in (layout, None):
+        renderer.camera = Camera(target=(0.0, 0.5, 0.0), distance_m=3.0, pitch_rad=1.2)
+        img = renderer.render(points, skeleton_parents(sk), layout=body, floor_y=floor)
+        x, y = renderer.camera.project(spot, WIDTH, HEIGHT)[0].astype(int)
+        level.append(float(img[y - 1 : y + 2, x - 1 : x + 2].mean()))
+    assert level[0] < level[1] - 2.0, level
+    assert foot_shadow_alpha(0.0) == pytest.approx(FOOT_SHADOW_ALPHA)
+    assert foot_shadow_alpha(FOOT_SHADOW_FADE_M) == 0.0
+    assert 0.0 < foot_shadow_alpha(0.5 * FOOT_SHADOW_FADE_M) < FOOT_SHADOW_ALPHA
 
 
 def test_up_to_128_joints(renderer: OffscreenRenderer) -> None:

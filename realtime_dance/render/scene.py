@@ -29,6 +29,7 @@ import numpy as np
 
 from offline.errors import ParameterError
 from realtime_dance.render import DisplayError
+from realtime_dance.render.pose import BodyLayout
 
 MAX_JOINTS = 128
 """Joints (points) a pose may have; the instance buffers are this large."""
@@ -100,6 +101,16 @@ GRID_RADIUS_M = 8.0
 
 SHADOW_RADIUS_M = 0.5
 SHADOW_ALPHA = 0.6
+FOOT_SHADOW_RADIUS_M = 0.13
+FOOT_SHADOW_ALPHA = 0.75
+FOOT_SHADOW_FADE_M = 0.25
+"""A foot's contact shadow fades out as the ankle rises this high above the floor [m]."""
+RIM = 0.28
+"""Rim light: how bright a surface seen edge-on gets (0 for none)."""
+ACCENT_COLOR = (0.12, 0.85, 0.95)
+"""The visor across the face: the figure's front."""
+HEAD_RADIUS_RANGE_M = (0.085, 0.13)
+"""Head sphere radius: 0.6 of the neck-to-head-end distance, within these limits [m]."""
 SHADOW_LIFT_M = 0.002
 """The shadow quad floats this much [m] above the grid lines, to win the depth test."""
 
@@ -113,10 +124,11 @@ in vec3 in_pos;      // unit mesh: a cylinder (radius 1, y in [0, 1]) or a spher
 in vec3 in_normal;
 in vec3 i_a;         // per instance: bone start (parent joint), or sphere centre [m]
 in vec3 i_b;         // per instance: bone end (child joint) [m]; unused for spheres
-in float i_radius;   // per instance [m]
+in vec2 i_radius;    // per instance: radius at i_a and at i_b [m]; spheres use x
 uniform mat4 u_view_proj;
-uniform bool u_stretch;  // true: stretch the cylinder from i_a to i_b
+uniform bool u_stretch;  // true: stretch the cylinder from i_a to i_b (tapered)
 out vec3 v_normal;
+out vec3 v_world;
 
 void main() {
     vec3 world;
@@ -126,27 +138,34 @@ void main() {
         vec3 helper = abs(y.y) < 0.99 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
         vec3 x = normalize(cross(helper, y));
         vec3 z = cross(x, y);  // (x, y, z) right-handed: the winding is kept
-        world = i_a + axis * in_pos.y + (x * in_pos.x + z * in_pos.z) * i_radius;
+        float r = mix(i_radius.x, i_radius.y, in_pos.y);
+        world = i_a + axis * in_pos.y + (x * in_pos.x + z * in_pos.z) * r;
         v_normal = x * in_normal.x + y * in_normal.y + z * in_normal.z;
     } else {
-        world = i_a + in_pos * i_radius;
+        world = i_a + in_pos * i_radius.x;
         v_normal = in_normal;
     }
+    v_world = world;
     gl_Position = u_view_proj * vec4(world, 1.0);
 }
 
 #elif defined FRAGMENT_SHADER
 in vec3 v_normal;
+in vec3 v_world;
 uniform vec3 u_color;
 uniform vec3 u_light_dir;  // unit vector towards the light
 uniform float u_ambient;
+uniform vec3 u_eye;        // camera position [m]
+uniform float u_rim;       // strength of the rim light that outlines limbs
 out vec4 f_color;
 
 void main() {
     vec3 n = normalize(v_normal);
     float lambert = max(dot(n, u_light_dir), 0.0);
     float ambient = u_ambient * (0.8 + 0.2 * n.y);  // a little more from the sky
-    f_color = vec4(u_color * (ambient + (1.0 - u_ambient) * lambert), 1.0);
+    float facing = max(dot(n, normalize(u_eye - v_world)), 0.0);
+    float rim = u_rim * pow(1.0 - facing, 3.0);  // bright edges: overlapping limbs part
+    f_color = vec4(u_color * (ambient + (1.0 - u_ambient) * lambert) + vec3(rim), 1.0);
 }
 #endif
 """
@@ -515,6 +534,12 @@ class Camera:
         return np.stack([(ndc[:, 0] + 1.0) * 0.5 * width, (1.0 - ndc[:, 1]) * 0.5 * height], 1)
 
 
+def foot_shadow_alpha(height_m: float) -> float:
+    """Opacity of a foot's contact shadow with the ankle ``height_m`` above the floor: full
+    on the floor, none from :data:`FOOT_SHADOW_FADE_M` up."""
+    return FOOT_SHADOW_ALPHA * min(1.0, max(0.0, 1.0 - height_m / FOOT_SHADOW_FADE_M))
+
+
 class Framer:
     """Keeps a dancer framed: the camera follows, zooms and finds the floor (issue 14).
 
@@ -643,13 +668,14 @@ class SkeletonScene:
         self.grid_color = GRID_COLOR
         self.flash_color = FLASH_COLOR
         self.bones_drawn = 0
+        self._n_spheres = 0
 
         self.mesh_program = _program(ctx, MESH_GLSL)
         self.grid_program = _program(ctx, GRID_GLSL)
         self.shadow_program = _program(ctx, SHADOW_GLSL)
         self._mesh_u = _uniforms(
             self.mesh_program,
-            ["u_view_proj", "u_stretch", "u_color", "u_light_dir", "u_ambient"],
+            ["u_view_proj", "u_stretch", "u_color", "u_light_dir", "u_ambient", "u_eye", "u_rim"],
         )
         self._grid_u = _uniforms(
             self.grid_program,
@@ -659,6 +685,7 @@ class SkeletonScene:
             self.shadow_program, ["u_view_proj", "u_center", "u_radius", "u_alpha"]
         )
         self._mesh_u["u_ambient"].value = AMBIENT
+        self._mesh_u["u_rim"].value = RIM
         self._grid_u["u_radius"].value = GRID_RADIUS_M
         self._shadow_u["u_radius"].value = SHADOW_RADIUS_M
         self._shadow_u["u_alpha"].value = SHADOW_ALPHA
@@ -669,11 +696,16 @@ class SkeletonScene:
         self.cylinder_ibo = ctx.buffer(cyl_t.tobytes())
         self.sphere_vbo = ctx.buffer(np.concatenate([sph_v, sph_v], axis=1).tobytes())
         self.sphere_ibo = ctx.buffer(sph_t.tobytes())
-        # per instance: bones (a.xyz, b.xyz, radius), joints (centre.xyz, radius)
-        self._bone_data = np.zeros((MAX_JOINTS, 7), dtype=np.float32)
+        # per instance: bones (a.xyz, b.xyz, radius at a, at b), joints (centre.xyz, radius);
+        # room for a body's bars and head (pose.BodyLayout), and one accent bone (the visor)
+        self._bone_data = np.zeros((MAX_JOINTS + 4, 8), dtype=np.float32)
         self._joint_data = np.zeros((MAX_JOINTS, 4), dtype=np.float32)
+        self._accent_data = np.zeros((1, 8), dtype=np.float32)
+        self._head_data = np.zeros((1, 4), dtype=np.float32)
         self.bone_instances = ctx.buffer(reserve=self._bone_data.nbytes, dynamic=True)
         self.joint_instances = ctx.buffer(reserve=self._joint_data.nbytes, dynamic=True)
+        self.accent_instances = ctx.buffer(reserve=self._accent_data.nbytes, dynamic=True)
+        self.head_instances = ctx.buffer(reserve=self._head_data.nbytes, dynamic=True)
         self.grid_vbo = ctx.buffer(
             grid_lines(GRID_SPACING_M, GRID_RADIUS_M + GRID_SPACING_M).tobytes()
         )
@@ -684,7 +716,16 @@ class SkeletonScene:
             self.mesh_program,
             [
                 (self.cylinder_vbo, "3f 3f", "in_pos", "in_normal"),
-                (self.bone_instances, "3f 3f 1f/i", "i_a", "i_b", "i_radius"),
+                (self.bone_instances, "3f 3f 2f/i", "i_a", "i_b", "i_radius"),
+            ],
+            index_buffer=self.cylinder_ibo,
+            index_element_size=4,
+        )
+        self.accent_vao = ctx.vertex_array(
+            self.mesh_program,
+            [
+                (self.cylinder_vbo, "3f 3f", "in_pos", "in_normal"),
+                (self.accent_instances, "3f 3f 2f/i", "i_a", "i_b", "i_radius"),
             ],
             index_buffer=self.cylinder_ibo,
             index_element_size=4,
@@ -698,12 +739,23 @@ class SkeletonScene:
             index_buffer=self.sphere_ibo,
             index_element_size=4,
         )
+        self.head_vao = ctx.vertex_array(
+            self.mesh_program,
+            [
+                (self.sphere_vbo, "3f 3f", "in_pos", "in_normal"),
+                (self.head_instances, "3f 1f/i", "i_a", "i_radius"),
+            ],
+            index_buffer=self.sphere_ibo,
+            index_element_size=4,
+        )
         self.grid_vao = ctx.vertex_array(self.grid_program, [(self.grid_vbo, "3f", "in_pos")])
         self.shadow_vao = ctx.vertex_array(self.shadow_program, [(self.shadow_vbo, "2f", "in_uv")])
         self._objects: list[moderngl.Buffer | moderngl.VertexArray | moderngl.Program] = [
-            self.bone_vao, self.joint_vao, self.grid_vao, self.shadow_vao,
+            self.bone_vao, self.joint_vao, self.accent_vao, self.head_vao, self.grid_vao,
+            self.shadow_vao, self.head_instances,
             self.cylinder_vbo, self.cylinder_ibo, self.sphere_vbo, self.sphere_ibo,
-            self.bone_instances, self.joint_instances, self.grid_vbo, self.shadow_vbo,
+            self.bone_instances, self.joint_instances, self.accent_instances,
+            self.grid_vbo, self.shadow_vbo,
             self.mesh_program, self.grid_program, self.shadow_program,
         ]  # fmt: skip
 
@@ -716,6 +768,7 @@ class SkeletonScene:
         camera: Camera,
         flash: float = 0.0,
         floor_y: float = 0.0,
+        layout: BodyLayout | None = None,
     ) -> None:
         """Clear the viewport of the bound framebuffer and draw one pose into it.
 
@@ -737,6 +790,11 @@ class SkeletonScene:
             (clipped to [0, 1]).
         floor_y : float [m]
             Height of the floor grid and the shadow (:attr:`Framer.floor_y`).
+        layout : BodyLayout, optional
+            Which points are which part of a body (:func:`~realtime_dance.render.pose.body_layout`):
+            then the figure has volume (tapered limbs, a torso, a pelvis, a head with a
+            visor on its front) and a contact shadow under each foot; without it, a thin
+            skeleton.
 
         Raises
         ------
@@ -751,7 +809,7 @@ class SkeletonScene:
         if not math.isfinite(flash):
             raise ParameterError(f"flash={flash!r} must be a number in [0, 1]")
         flash = min(max(float(flash), 0.0), 1.0)
-        n_bones = self.bones_drawn = self._write_instances(pos, par)
+        n_bones = self.bones_drawn = self._write_instances(pos, par, layout)
 
         view_proj = _mat_bytes(camera.view_projection(width / height))
         eye, target = camera.eye, camera.target
@@ -768,13 +826,25 @@ class SkeletonScene:
         mesh = self._mesh_u
         mesh["u_view_proj"].write(view_proj)
         mesh["u_light_dir"].value = tuple(light)
+        mesh["u_eye"].value = tuple(float(v) for v in eye)
         if n_bones:
             mesh["u_stretch"].value = True
             mesh["u_color"].value = self._tint(self.bone_color, 0.55 * flash)
             self.bone_vao.render(moderngl.TRIANGLES, instances=n_bones)
+        if layout is not None:
+            self.accent_instances.write(self._accent_data)
+            mesh["u_color"].value = ACCENT_COLOR
+            self.accent_vao.render(moderngl.TRIANGLES, instances=1)
         mesh["u_stretch"].value = False
-        mesh["u_color"].value = self._tint(self.joint_color, 0.45 * flash)
-        self.joint_vao.render(moderngl.TRIANGLES, instances=len(pos))
+        if layout is not None:  # the joints round the limbs off; the head is the pale part
+            mesh["u_color"].value = self._tint(self.bone_color, 0.55 * flash)
+            self.joint_vao.render(moderngl.TRIANGLES, instances=self._n_spheres)
+            self.head_instances.write(self._head_data)
+            mesh["u_color"].value = self._tint(self.joint_color, 0.45 * flash)
+            self.head_vao.render(moderngl.TRIANGLES, instances=1)
+        else:
+            mesh["u_color"].value = self._tint(self.joint_color, 0.45 * flash)
+            self.joint_vao.render(moderngl.TRIANGLES, instances=self._n_spheres)
 
         ctx.disable(moderngl.CULL_FACE)
         ctx.enable(moderngl.BLEND)
@@ -794,7 +864,23 @@ class SkeletonScene:
         shadow = self._shadow_u
         shadow["u_view_proj"].write(view_proj)
         shadow["u_center"].value = (float(root[0]), float(floor_y) + SHADOW_LIFT_M, float(root[2]))
+        shadow["u_radius"].value = SHADOW_RADIUS_M
+        shadow["u_alpha"].value = SHADOW_ALPHA
         self.shadow_vao.render(moderngl.TRIANGLE_STRIP)
+        if layout is not None:  # contact shadows: dark under a foot on the floor
+            shadow["u_radius"].value = FOOT_SHADOW_RADIUS_M
+            for ankle in layout.ankles:
+                p = pos[ankle]
+                alpha = foot_shadow_alpha(float(p[1]) - float(floor_y))
+                if alpha <= 0.0:
+                    continue
+                shadow["u_alpha"].value = alpha
+                shadow["u_center"].value = (
+                    float(p[0]),
+                    float(floor_y) + 2 * SHADOW_LIFT_M,
+                    float(p[2]),
+                )
+                self.shadow_vao.render(moderngl.TRIANGLE_STRIP)
 
     def _tint(self, color: Sequence[float], amount: float) -> tuple[float, float, float]:
         """``color`` moved ``amount`` (0..1) of the way to ``flash_color``."""
@@ -802,32 +888,68 @@ class SkeletonScene:
         c = base + amount * (np.asarray(self.flash_color[:3]) - base)
         return float(c[0]), float(c[1]), float(c[2])
 
-    def _write_instances(self, pos: np.ndarray, par: np.ndarray) -> int:
+    def _write_instances(
+        self, pos: np.ndarray, par: np.ndarray, layout: BodyLayout | None = None
+    ) -> int:
         """Fill the instance buffers from a validated pose; returns the number of bones."""
         child = np.flatnonzero(par >= 0)
         start, end = pos[par[child]], pos[child]
         length = np.linalg.norm(end - start, axis=1)
         keep = length >= MIN_BONE_M
         child, start, end, length = child[keep], start[keep], end[keep], length[keep]
-        bone_r = np.clip(BONE_RADIUS_PER_M * length, *BONE_RADIUS_RANGE_M)
+        thin = np.clip(BONE_RADIUS_PER_M * length, *BONE_RADIUS_RANGE_M)
+        bone_r = np.stack([thin, thin], axis=1)
+        scale = JOINT_RADIUS_SCALE
+        if layout is not None and layout.radii_m.shape[0] == len(pos):
+            body = layout.radii_m[child]
+            shown = body[:, 0] >= 0  # < 0: inside the head sphere
+            child, start, end, body = child[shown], start[shown], end[shown], body[shown]
+            bone_r = np.where(body[:, :1] > 0, body, bone_r[shown])
+            scale = 1.0  # the spheres round the capsules' ends off
         n = len(child)
         self._bone_data[:n, 0:3] = start
         self._bone_data[:n, 3:6] = end
-        self._bone_data[:n, 6] = bone_r
-        # each joint caps its thickest bone (as parent or as child)
+        self._bone_data[:n, 6:8] = bone_r
+        # each joint caps its thickest bone end (as parent or as child)
         thickest = np.zeros(len(pos))
-        np.maximum.at(thickest, child, bone_r)
-        np.maximum.at(thickest, par[child], bone_r)
-        joint_r = np.where(
-            thickest > 0, JOINT_RADIUS_SCALE * thickest, JOINT_RADIUS_RANGE_M[1]
-        ).clip(*JOINT_RADIUS_RANGE_M)
+        np.maximum.at(thickest, child, bone_r[:, 1])
+        np.maximum.at(thickest, par[child], bone_r[:, 0])
+        joint_r = np.where(thickest > 0, scale * thickest, JOINT_RADIUS_RANGE_M[1])
+        joint_r = joint_r.clip(JOINT_RADIUS_RANGE_M[0], None if layout else JOINT_RADIUS_RANGE_M[1])
+        if layout is not None and layout.radii_m.shape[0] == len(pos):
+            joint_r = np.where(layout.radii_m[:, 0] < 0, 0.0, joint_r)  # inside the head
         j = len(pos)
         self._joint_data[:j, 0:3] = pos
         self._joint_data[:j, 3] = joint_r
+        if layout is not None:
+            n, j = self._write_body(pos, layout, n, j)
+        self._n_spheres = j
         if n:
             self.bone_instances.write(self._bone_data[:n])
         self.joint_instances.write(self._joint_data[:j])
         return n
+
+    def _write_body(self, pos: np.ndarray, layout: BodyLayout, n: int, j: int) -> tuple[int, int]:
+        """Append a body's bars and head to the instance arrays, and set the visor."""
+        for (a, b), r in zip(layout.bars, layout.bar_radii_m, strict=True):
+            self._bone_data[n, 0:3], self._bone_data[n, 3:6] = pos[a], pos[b]
+            self._bone_data[n, 6:8] = r
+            n += 1
+        neck, top = pos[layout.head[0]], pos[layout.head[1]]
+        reach = float(np.linalg.norm(top - neck))
+        r_head = float(np.clip(0.45 * reach, *HEAD_RADIUS_RANGE_M))
+        centre = neck + 0.62 * (top - neck)
+        self._head_data[0, 0:3], self._head_data[0, 3] = centre, r_head
+        across = pos[layout.shoulders[1]] - pos[layout.shoulders[0]]  # to the body's right
+        across[1] = 0.0
+        norm = float(np.linalg.norm(across))
+        right = across / norm if norm > 1e-6 else np.array([-1.0, 0.0, 0.0])
+        forward = np.cross([0.0, 1.0, 0.0], right)
+        mid = centre + 0.78 * r_head * forward + np.array([0.0, 0.12 * r_head, 0.0])
+        self._accent_data[0, 0:3] = mid - 0.55 * r_head * right
+        self._accent_data[0, 3:6] = mid + 0.55 * r_head * right
+        self._accent_data[0, 6:8] = 0.32 * r_head
+        return n, j
 
     def release(self) -> None:
         """Free the GPU objects (safe to call twice)."""
@@ -917,6 +1039,7 @@ class OffscreenRenderer:
         *,
         flash: float = 0.0,
         floor_y: float = 0.0,
+        layout: BodyLayout | None = None,
     ) -> None:
         """Draw one pose into the framebuffer without reading it back (see :meth:`render`)."""
         self.fbo.use()
@@ -928,6 +1051,7 @@ class OffscreenRenderer:
             camera=self.camera,
             flash=flash,
             floor_y=floor_y,
+            layout=layout,
         )
 
     def read(self) -> np.ndarray:
@@ -944,6 +1068,7 @@ class OffscreenRenderer:
         *,
         flash: float = 0.0,
         floor_y: float = 0.0,
+        layout: BodyLayout | None = None,
     ) -> np.ndarray:
         """One frame of a pose.
 
@@ -955,13 +1080,15 @@ class OffscreenRenderer:
             Beat indicator (see :meth:`SkeletonScene.draw`).
         floor_y : float [m]
             Height of the floor (see :meth:`SkeletonScene.draw`).
+        layout : BodyLayout, optional
+            A body with volume and a front (see :meth:`SkeletonScene.draw`).
 
         Returns
         -------
         np.ndarray [shape=(height, width, 3)], uint8
             RGB, top row first (ready for a video encoder or an image file).
         """
-        self.draw(positions, parents, flash=flash, floor_y=floor_y)
+        self.draw(positions, parents, flash=flash, floor_y=floor_y, layout=layout)
         return self.read()
 
     def release(self) -> None:

@@ -27,6 +27,7 @@ from offline.fileio import atomic_output, check_output_path
 if TYPE_CHECKING:
     from offline.motion.database import MotionDatabase
     from offline.motion.skeleton import Motion
+    from realtime_dance.render.pose import BodyLayout
     from realtime_dance.render.scene import OffscreenRenderer
 
 MODES = ("offline", "streaming")
@@ -254,12 +255,15 @@ class _Drawer:
         self.on_points = on_points
         self.frames = 0
         self.parents = np.zeros(0, dtype=np.int64)  # of the drawn points; set by the mode
+        self.layout: BodyLayout | None = None  # the body they make; set by the mode
 
     def __call__(self, points: np.ndarray | None, flash: float, dt: float) -> None:
         r = self.renderer
         if points is not None:
             r.framer.update(points, dt, r.width / r.height)
-            frame = r.render(points, self.parents, flash=flash, floor_y=r.framer.floor_y)
+            frame = r.render(
+                points, self.parents, flash=flash, floor_y=r.framer.floor_y, layout=self.layout
+            )
         else:  # nothing planned yet: the empty stage
             frame = np.empty((r.height, r.width, 3), dtype=np.uint8)
             frame[:] = np.round(255 * np.asarray(r.scene.background[:3]))
@@ -281,12 +285,13 @@ def _render_offline(
     """Draw the dance of ``dance synth``; returns the motion as drawn (one frame per frame)."""
     from offline.music import analyze_music
     from offline.synthesis.synthesize import synthesize
-    from realtime_dance.render.pose import motion_points, skeleton_parents
+    from realtime_dance.render.pose import body_layout, motion_points, skeleton_parents
 
     music = analyze_music(audio)
     dance = synthesize(music, db, cache_dir=cache)
     beats = tuple(float(b) for b in music.beats_s)
     draw.parents = skeleton_parents(dance.motion.skeleton)
+    draw.layout = body_layout(dance.motion.skeleton)
     drawn = dance.motion.sample(np.arange(n_frames) / fps)
     chunk = 256
     for a in range(0, n_frames, chunk):
@@ -317,11 +322,12 @@ def _render_streaming(
     from offline.synthesis.graph import build_graph
     from realtime_dance.picker import Picker
     from realtime_dance.record import Recorder
-    from realtime_dance.render.pose import pose_points, skeleton_parents
+    from realtime_dance.render.pose import body_layout, pose_points, skeleton_parents
     from realtime_dance.session import EventLog, LiveStatus, LoopedFeeder, make_ring, run_session
 
     picker = Picker(db, build_graph(db, cache_dir=cache))
     draw.parents = skeleton_parents(picker.skeleton)
+    draw.layout = body_layout(picker.skeleton)
     status = LiveStatus()
     record = Recorder(picker, fps)
 

@@ -18,6 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from realtime_dance.render import DisplayError
+from realtime_dance.render.pose import BodyLayout
 
 FLASH_S: float = 0.15
 """Decay time of the beat flash [s]."""
@@ -153,6 +154,7 @@ class DanceWindow:
         points_at: Callable[[float], np.ndarray | None],
         parents: np.ndarray,
         *,
+        layout: BodyLayout | None = None,
         beats: Callable[[], tuple[float, ...]],
         title: Callable[[], str],
         done: Callable[[], bool],
@@ -166,6 +168,8 @@ class DanceWindow:
         points_at : callable(t_s) -> np.ndarray [shape=(P, 3)] or None
             Joint and end-site positions [m] planned for time ``t_s``.
         parents : np.ndarray [shape=(P,)], int
+        layout : BodyLayout, optional
+            The body the points make (:func:`~realtime_dance.render.pose.body_layout`).
         beats, title, done : callables
             Recent beat times [s], the window title, and whether the session has ended.
         """
@@ -193,6 +197,7 @@ class DanceWindow:
                         camera=self.camera,
                         flash=beat_flash(t, beats()),
                         floor_y=self.framer.floor_y,
+                        layout=layout,
                     )
                 else:
                     self.ctx.clear(*self.scene.background)
