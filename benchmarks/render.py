@@ -26,6 +26,8 @@ import numpy as np
 from _common import fmt, make_parser, print_header, table
 
 from offline.errors import DanceError
+from offline.motion.skeleton import Skeleton
+from realtime_dance.render.pose import BodyLayout, body_layout
 from realtime_dance.render.scene import OffscreenRenderer
 
 # (name, parent, offset from the parent [m]): the 31 joints of a CMU ASF skeleton, y up.
@@ -86,6 +88,36 @@ def skeleton_frames(n_frames: int, fps: float = 60.0) -> tuple[np.ndarray, np.nd
     return turned, parents
 
 
+BVH_NAMES = {
+    "root": "Hips", "lhipjoint": "LHipJoint", "lfemur": "LeftUpLeg", "ltibia": "LeftLeg",
+    "lfoot": "LeftFoot", "ltoes": "LeftToeBase", "lowerback": "LowerBack",
+    "upperback": "Spine", "thorax": "Spine1", "lowerneck": "Neck", "upperneck": "Neck1",
+    "head": "Head", "lclavicle": "LeftShoulder", "lhumerus": "LeftArm",
+    "lradius": "LeftForeArm", "lwrist": "LeftHand", "lhand": "LeftFingerBase",
+    "lfingers": "LeftHandIndex1", "lthumb": "LThumb",
+}  # fmt: skip
+"""The CMU BVH names of the ASF joints (the right side by ``l`` -> ``r``, Left -> Right)."""
+
+
+def _bvh_name(asf: str) -> str:
+    if asf in BVH_NAMES:
+        return BVH_NAMES[asf]
+    left = BVH_NAMES["l" + asf[1:]]
+    return left.replace("Left", "Right").replace("LHip", "RHip").replace("LThumb", "RThumb")
+
+
+def cmu_layout() -> BodyLayout | None:
+    """The body (volume, head, visor, foot shadows) of the 31-joint skeleton."""
+    names = tuple(_bvh_name(name) for name, _, _ in CMU_31)
+    asf = [name for name, _, _ in CMU_31]
+    parents = np.array([-1 if p is None else asf.index(p) for _, p, _ in CMU_31])
+    offsets = np.array([o for _, _, o in CMU_31])
+    root_ch = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
+    channels = tuple(root_ch if p < 0 else ("Zrotation", "Xrotation", "Yrotation") for p in parents)
+    ends: tuple[np.ndarray | None, ...] = tuple(None for _ in names)
+    return body_layout(Skeleton(names, parents, offsets, channels, ends))
+
+
 def wall_s(fn: Callable[[], object]) -> float:
     """Wall time of one call of ``fn`` [s]."""
     t0 = time.perf_counter()
@@ -100,8 +132,11 @@ def main() -> int:
     args = p.parse_args()
     print_header("Skeleton scene (realtime_dance.render.scene), offscreen", repeat=args.repeat)
     frames, parents = skeleton_frames(args.frames)
+    layout = cmu_layout()
     rows: list[list[str]] = []
-    for width, height, samples in SIZES:
+    for (width, height, samples), (scene, body) in [
+        (size, kind) for size in SIZES for kind in (("thin", None), ("body", layout))
+    ]:
         t0 = time.perf_counter()
         try:
             renderer = OffscreenRenderer(width, height, samples=samples)
@@ -116,19 +151,19 @@ def main() -> int:
                 print(f"setup     context + framebuffer + scene {1000 * setup_s:.0f} ms\n")
             ctx = renderer.ctx
 
-            def draw_only(r: OffscreenRenderer = renderer) -> None:
+            def draw_only(r: OffscreenRenderer = renderer, body: BodyLayout | None = body) -> None:
                 for k, pose in enumerate(frames):
                     r.camera.update(pose[0], 1.0 / 60)
-                    r.draw(pose, parents, flash=(k % 30) / 30)
+                    r.draw(pose, parents, flash=(k % 30) / 30, layout=body)
                     r.ctx.finish()
 
-            def draw_read(r: OffscreenRenderer = renderer) -> None:
+            def draw_read(r: OffscreenRenderer = renderer, body: BodyLayout | None = body) -> None:
                 for k, pose in enumerate(frames):
                     r.camera.update(pose[0], 1.0 / 60)
-                    r.render(pose, parents, flash=(k % 30) / 30)
+                    r.render(pose, parents, flash=(k % 30) / 30, layout=body)
 
             for pose in frames[:10]:  # warm-up: shader compilation, first allocations
-                renderer.render(pose, parents)
+                renderer.render(pose, parents, layout=body)
             # the two kinds alternate run by run, so load from other processes hits both alike
             runs = [(wall_s(draw_only), wall_s(draw_read)) for _ in range(max(1, args.repeat))]
             t_draw = statistics.median(a for a, _ in runs)
@@ -139,6 +174,7 @@ def main() -> int:
         rows.append(
             [
                 f"{width}x{height}",
+                scene,
                 f"{samples}x" if samples else "off",
                 fmt(ms_draw, ".2f"),
                 fmt(1000 / ms_draw, ".0f"),
@@ -152,6 +188,7 @@ def main() -> int:
         table(
             [
                 "size",
+                "scene",
                 "MSAA",
                 "draw ms",
                 "draw fps",
@@ -165,7 +202,9 @@ def main() -> int:
     )
     print(
         f"\n31 joints, 30 bones; {args.frames} frames per run. Target >= {TARGET_FPS:.0f} fps "
-        "at 1280x720 (draw). read ms = draw+read - draw (resolve, fbo.read, row flip)."
+        "at 1280x720 (draw). read ms = draw+read - draw (resolve, fbo.read, row flip).\n"
+        "thin: the skeleton alone; body: with pose.body_layout (tapered limbs, torso, pelvis, "
+        "head and visor, rim light, two contact shadows)."
     )
     if not args.no_video:
         video(args.repeat)
