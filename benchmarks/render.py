@@ -3,7 +3,9 @@
     python benchmarks/render.py [--repeat N] [--frames N]
 
 A 31-joint skeleton (the CMU ASF hierarchy: legs, spine, neck, head, arms with hands,
-fingers and thumbs) moving every frame, drawn by ``realtime_dance.render.scene`` at
+fingers and thumbs) moving every frame, framed as ``dance render`` frames it (the
+:class:`~realtime_dance.render.scene.Framer`: two thirds of the frame's height), drawn by
+``realtime_dance.render.scene`` at
 1280x720 and 640x480, and at 1280x720 with 4x MSAA. Per size: milliseconds per frame and
 frames per second for "draw" (``OffscreenRenderer.draw`` and ``ctx.finish()``, i.e. the
 frame complete on the GPU, as a window would show it) and "draw+read" (``render``: draw,
@@ -153,13 +155,13 @@ def main() -> int:
 
             def draw_only(r: OffscreenRenderer = renderer, body: BodyLayout | None = body) -> None:
                 for k, pose in enumerate(frames):
-                    r.camera.update(pose[0], 1.0 / 60)
+                    r.framer.update(pose, 1.0 / 60, r.width / r.height)
                     r.draw(pose, parents, flash=(k % 30) / 30, layout=body)
                     r.ctx.finish()
 
             def draw_read(r: OffscreenRenderer = renderer, body: BodyLayout | None = body) -> None:
                 for k, pose in enumerate(frames):
-                    r.camera.update(pose[0], 1.0 / 60)
+                    r.framer.update(pose, 1.0 / 60, r.width / r.height)
                     r.render(pose, parents, flash=(k % 30) / 30, layout=body)
 
             for pose in frames[:10]:  # warm-up: shader compilation, first allocations
