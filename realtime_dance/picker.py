@@ -536,6 +536,8 @@ class Picker:
         self._phrase: tuple[float, float] = (0.0, 0.5)  # (start [s], music quantile) of the
         # clip playing on without a jump
         self._music_history: list[float] = []
+        self.music_level: float | None = None
+        """The music's intensity at the last beat, as a quantile of the library's moves."""
         self.fallbacks: dict[str, int] = {}
         # knots of the facing correction (offline.synthesis.facing): music time [s], yaw
         # [rad], shift [m] and the pivot [m] of each
@@ -910,7 +912,8 @@ class Picker:
             The move committed to start at ``beat_s``; None when the beat is a half-time
             move's middle beat or already past.
         """
-        move = self._on_beat(beat_s, period_s, self._music_quantile(music_intensity), now_s)
+        self.music_level = self._music_quantile(music_intensity)
+        move = self._on_beat(beat_s, period_s, self.music_level, now_s)
         self._publish()
         return move
 

@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     from realtime_dance.audio_io import AudioSource
     from realtime_dance.picker import Picker
     from realtime_dance.record import Recorder
+    from realtime_dance.render.window import DanceWindow
     from realtime_dance.session import EventLog, SessionStats
 
 DEFAULT_SAMPLERATE: int = 44100
@@ -63,21 +64,41 @@ def _need_display(headless: bool) -> None:
         )
 
 
+def open_window(motions: str) -> DanceWindow:
+    """The window, opened before anything slow, saying that the library loads.
+
+    A missing display is then an error before any audio starts, and the first frame is on
+    screen within about a second of the command (the imports and the context).
+    """
+    from realtime_dance.render.window import DanceWindow
+
+    window = DanceWindow(title="dance")
+    folder = Path(motions)
+    n = sum(1 for p in folder.rglob("*") if p.name.endswith((".bvh", ".bvh.gz", ".amc")))
+    window.show_status(f"loading {n} clips..." if n else "loading the motion library...")
+    return window
+
+
 def run_with_window(
-    source: AudioSource, picker: Picker, events: EventLog, **session: Any
+    source: AudioSource,
+    picker: Picker,
+    events: EventLog,
+    window: DanceWindow | None = None,
+    **session: Any,
 ) -> SessionStats:
     """The session in a thread and the window on this (the main) thread.
 
-    The window is opened first, so that a missing display is an error before any audio
-    starts. It closes by itself when the session ends (the end of the file), and closing
-    it ends the session.
+    The window (:func:`open_window`, or one opened here) closes by itself when the session
+    ends (the end of the file), and closing it ends the session.
     """
     from realtime_dance.audio_io import PacedFeeder, PlaybackStream
+    from realtime_dance.render.overlay import OverlayInfo, move_label
     from realtime_dance.render.pose import body_layout, pose_points, skeleton_parents
     from realtime_dance.render.window import DanceWindow, SmoothClock
     from realtime_dance.session import LiveStatus, run_session
 
-    window = DanceWindow(title="dance")
+    if window is None:
+        window = DanceWindow(title="dance")
     status = LiveStatus()
     stop = threading.Event()
     result: list[SessionStats] = []
@@ -100,6 +121,18 @@ def run_with_window(
         pose = picker.sample(t_s)
         return None if pose is None else pose_points(picker.skeleton, *pose)
 
+    labels = [move_label(n) for n in names]
+
+    def info(pulse: float) -> OverlayInfo:
+        view = picker.view
+        return OverlayInfo(
+            status.tempo_bpm,
+            labels[view[-1].clip] if view else "",
+            picker.music_level,
+            pulse,
+            "" if status.tempo_bpm else "listening...",
+        )
+
     def title() -> str:
         tempo = f"{status.tempo_bpm:.0f} BPM" if status.tempo_bpm else "listening"
         view = picker.view
@@ -117,6 +150,7 @@ def run_with_window(
             beats=lambda: status.beats_s,
             title=title,
             done=status.finished.is_set,
+            info=info,
         )
     finally:
         stop.set()
@@ -208,16 +242,18 @@ def _recording(recorder: Recorder | None, path: str | None) -> Iterator[None]:
 
 def cmd_play(args: argparse.Namespace) -> int:
     """``dance play AUDIO``: play a file and dance to exactly what is played."""
-    from offline.audio import check_analysable, load_audio
-    from realtime_dance import audio_io
-    from realtime_dance.session import EventLog, LoopedFeeder, make_ring, run_session
-
     stall = _parse_stall(args.inject_stall)
     _need_display(args.headless or args.fast)
     if args.loop < 1:
         raise ParameterError(f"--loop {args.loop} must be at least 1")
     if args.loop > 1 and not args.fast:
         raise ParameterError("--loop is for --fast runs (long-run tests); add --fast")
+    # the window first, before the slow imports and the library: its first frame says so
+    window = None if args.headless or args.fast else open_window(args.motions)
+    from offline.audio import check_analysable, load_audio
+    from realtime_dance import audio_io
+    from realtime_dance.session import EventLog, LoopedFeeder, make_ring, run_session
+
     events = EventLog(args.events)
     y, sr = load_audio(args.audio, sr=None)
     check_analysable(y, sr, what=repr(str(args.audio)))
@@ -238,7 +274,7 @@ def cmd_play(args: argparse.Namespace) -> int:
                 source, picker, events=events, fast=args.fast, stall=stall, record=recorder
             )
         else:
-            stats = run_with_window(source, picker, events, stall=stall, record=recorder)
+            stats = run_with_window(source, picker, events, window, stall=stall, record=recorder)
     if args.loop > 1:
         print(f"RSS {stats.rss_start_mb:.1f} MB at the start, {stats.rss_end_mb:.1f} MB at the end")
     return _finish(stats, args.events)
@@ -253,6 +289,7 @@ def cmd_live(args: argparse.Namespace) -> int:
         raise ParameterError(f"--duration {args.duration} must be a positive number of seconds")
     _need_display(args.headless)
     events = EventLog(args.events)
+    window = None if args.headless else open_window(args.motions)
     picker = _picker(args.motions, args.cache)
     recorder = _recorder(args, picker)
     ring = make_ring(args.samplerate, 1)
@@ -274,6 +311,7 @@ def cmd_live(args: argparse.Namespace) -> int:
                 capture,
                 picker,
                 events,
+                window,
                 max_audio_s=args.duration,
                 check=capture.check,
                 record=recorder,
@@ -321,6 +359,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         if not args.headless:
             print("no display: rendering the demo as a video instead")
         return _render(args, song, "streaming", "- open it with any video player")
+    window = open_window(args.motions)
     y, sr = load_audio(song, sr=None)
     picker = _picker(args.motions, args.cache)
     ring = make_ring(sr, 1)
@@ -331,7 +370,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print("no sound device to play the song on: the dancer dances in silence")
         source = audio_io.PacedFeeder(y, ring, samplerate=sr)
     with EventLog(None) as events, _quiet_portaudio():
-        stats = run_with_window(source, picker, events)
+        stats = run_with_window(source, picker, events, window)
     return _finish(stats, None)
 
 

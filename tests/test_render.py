@@ -393,3 +393,27 @@ def test_display_error_when_egl_is_missing(monkeypatch: pytest.MonkeyPatch) -> N
     monkeypatch.setattr(moderngl, "create_standalone_context", no_egl)
     with pytest.raises(DisplayError, match=r"libEGL.*scripts/setup\.sh"):
         OffscreenRenderer(16, 16)
+
+
+def test_the_overlay_pulses_on_the_beat_and_shows_the_music(renderer: OffscreenRenderer) -> None:
+    """The beat disc (top-right) is bright on a beat and has decayed 0.3 s later; the tempo
+    and the move are written top-left; nothing of it is drawn when hidden."""
+    from realtime_dance.render.overlay import OverlayInfo
+    from realtime_dance.render.window import beat_flash
+
+    big = OffscreenRenderer(640, 360)
+    with big:
+        beats = (1.0, 1.5)
+        frames = {}
+        for name, t in (("on", 1.0), ("after", 1.3), ("next", 1.5)):
+            info = OverlayInfo(120.0, "step turn", 0.7, beat_flash(t, beats))
+            frames[name] = big.render(T_POSE, T_PARENTS, info=info).astype(int)
+        big.overlay.visible = False
+        bare = big.render(T_POSE, T_PARENTS, info=OverlayInfo(120.0, "x", 0.7, 1.0)).astype(int)
+        big.overlay.visible = True
+    corner = (slice(0, 90), slice(640 - 90, 640))  # the disc
+    disc = {k: float(v[corner].sum(axis=-1).mean()) for k, v in frames.items()}
+    assert disc["on"] > disc["after"] + 40 and disc["next"] > disc["after"] + 40, disc
+    text = frames["on"][0:70, 0:200]
+    assert int((text.min(axis=-1) > 170).sum()) > 100  # white text on the dark sky
+    assert int((bare[0:70, 0:200].min(axis=-1) > 170).sum()) == 0

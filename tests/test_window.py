@@ -141,3 +141,55 @@ def test_space_pauses_and_q_quits(xvfb: str, pulse_server: PulseServer, tmp_path
             proc.kill()
     assert proc.returncode == 0, err
     assert time.monotonic() - t0 < 5  # long before the 30 s file ends
+
+
+def _text_pixels(shot: np.ndarray, box: tuple[int, int, int, int]) -> int:
+    """Bright, near-white pixels (the overlay's text) inside ``box`` (x, y, w, h)."""
+    x, y, w, h = box
+    view = shot[y : y + h, x : x + w].astype(int)
+    return int((view.min(axis=-1) > 170).sum())
+
+
+def test_the_window_says_it_is_loading_at_once_and_h_toggles_the_overlay(
+    xvfb: str, pulse_server: PulseServer, tmp_path: Path
+) -> None:
+    """The first frame (the loading line) within 2 s of the command; once dancing, the
+    overlay's text in the top-left corner, gone after ``h``, back after ``h`` again."""
+    y, _ = drum_pattern(100, 30.0, sr=44100, phase_s=0.1, rng=np.random.default_rng(2))
+    song = tmp_path / "long.wav"
+    sf.write(song, y, 44100)
+    t0 = time.monotonic()
+    proc = _play_in_window(song, xvfb, pulse_server, tmp_path)
+    first = None
+    try:
+        while time.monotonic() - t0 < 30 and proc.poll() is None:
+            shot, wins = screenshot(xvfb)
+            loading = {k: v for k, v in wins.items() if k.startswith("dance - loading")}
+            if loading:
+                box = next(iter(loading.values()))
+                if _text_pixels(shot, box) > 50:
+                    first = time.monotonic() - t0
+                    break
+            time.sleep(0.05)
+        assert first is not None, "no window with the loading line appeared"
+        assert first <= 2.0, f"the first frame took {first:.2f} s"
+        print(f"first frame after {first:.2f} s")
+        deadline = time.monotonic() + 30
+        while "BPM" not in _title(xvfb) and time.monotonic() < deadline:
+            time.sleep(0.3)
+        shot, wins = screenshot(xvfb)
+        x, y0, w, h = next(v for k, v in wins.items() if k.startswith("dance"))
+        corner = (x, y0, w // 4, h // 6)
+        shown = _text_pixels(shot, corner)
+        _press(xvfb, "h", (x + w // 2, y0 + h // 2))
+        time.sleep(0.5)
+        hidden = _text_pixels(screenshot(xvfb)[0], corner)
+        _press(xvfb, "h", (x + w // 2, y0 + h // 2))
+        time.sleep(0.5)
+        again = _text_pixels(screenshot(xvfb)[0], corner)
+        _press(xvfb, "q", (x + w // 2, y0 + h // 2))
+        proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert shown > 40 and again > 40 and hidden < 5, (shown, hidden, again)

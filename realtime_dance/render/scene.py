@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from types import TracebackType
+from typing import TYPE_CHECKING
 
 import moderngl
 import numpy as np
@@ -30,6 +31,9 @@ import numpy as np
 from offline.errors import ParameterError
 from realtime_dance.render import DisplayError
 from realtime_dance.render.pose import BodyLayout
+
+if TYPE_CHECKING:
+    from realtime_dance.render.overlay import Overlay, OverlayInfo
 
 MAX_JOINTS = 128
 """Joints (points) a pose may have; the instance buffers are this large."""
@@ -1029,6 +1033,7 @@ class OffscreenRenderer:
             raise
         self.camera = Camera()
         self.framer = Framer(self.camera)
+        self._overlay: Overlay | None = None
         self._released = False
         self._pixels = np.empty((self.height, self.width, 3), dtype=np.uint8)
 
@@ -1069,6 +1074,7 @@ class OffscreenRenderer:
         flash: float = 0.0,
         floor_y: float = 0.0,
         layout: BodyLayout | None = None,
+        info: OverlayInfo | None = None,
     ) -> np.ndarray:
         """One frame of a pose.
 
@@ -1082,6 +1088,9 @@ class OffscreenRenderer:
             Height of the floor (see :meth:`SkeletonScene.draw`).
         layout : BodyLayout, optional
             A body with volume and a front (see :meth:`SkeletonScene.draw`).
+        info : OverlayInfo, optional
+            The music on screen (:class:`~realtime_dance.render.overlay.Overlay`), drawn
+            over the scene.
 
         Returns
         -------
@@ -1089,13 +1098,26 @@ class OffscreenRenderer:
             RGB, top row first (ready for a video encoder or an image file).
         """
         self.draw(positions, parents, flash=flash, floor_y=floor_y, layout=layout)
+        if info is not None:
+            self.overlay.draw(info, (self.width, self.height))
         return self.read()
+
+    @property
+    def overlay(self) -> Overlay:
+        """The overlay of this context (made on first use: its glyph atlas takes ~50 ms)."""
+        if self._overlay is None:
+            from realtime_dance.render.overlay import Overlay
+
+            self._overlay = Overlay(self.ctx)
+        return self._overlay
 
     def release(self) -> None:
         """Free the scene, the framebuffers and the context (safe to call twice)."""
         if self._released:
             return
         self._released = True
+        if self._overlay is not None:
+            self._overlay.release()
         self.scene.release()
         for fbo in {self.fbo, self._resolve}:
             for rb in [*fbo.color_attachments, fbo.depth_attachment]:

@@ -27,6 +27,7 @@ from offline.fileio import atomic_output, check_output_path
 if TYPE_CHECKING:
     from offline.motion.database import MotionDatabase
     from offline.motion.skeleton import Motion
+    from realtime_dance.render.overlay import OverlayInfo
     from realtime_dance.render.pose import BodyLayout
     from realtime_dance.render.scene import OffscreenRenderer
 
@@ -257,16 +258,27 @@ class _Drawer:
         self.parents = np.zeros(0, dtype=np.int64)  # of the drawn points; set by the mode
         self.layout: BodyLayout | None = None  # the body they make; set by the mode
 
-    def __call__(self, points: np.ndarray | None, flash: float, dt: float) -> None:
+    def __call__(
+        self, points: np.ndarray | None, flash: float, dt: float, info: OverlayInfo | None = None
+    ) -> None:
         r = self.renderer
         if points is not None:
             r.framer.update(points, dt, r.width / r.height)
             frame = r.render(
-                points, self.parents, flash=flash, floor_y=r.framer.floor_y, layout=self.layout
+                points,
+                self.parents,
+                flash=flash,
+                floor_y=r.framer.floor_y,
+                layout=self.layout,
+                info=info,
             )
-        else:  # nothing planned yet: the empty stage
-            frame = np.empty((r.height, r.width, 3), dtype=np.uint8)
-            frame[:] = np.round(255 * np.asarray(r.scene.background[:3]))
+        else:  # nothing planned yet: the empty stage, and the overlay's word
+            r.fbo.use()
+            r.ctx.viewport = (0, 0, r.width, r.height)
+            r.ctx.clear(*r.scene.background)
+            if info is not None:
+                r.overlay.draw(info, (r.width, r.height))
+            frame = r.read()
         if self.on_points is not None:
             self.on_points(self.frames, points)
         self.enc.write(frame)
@@ -285,6 +297,7 @@ def _render_offline(
     """Draw the dance of ``dance synth``; returns the motion as drawn (one frame per frame)."""
     from offline.music import analyze_music
     from offline.synthesis.synthesize import synthesize
+    from realtime_dance.render.overlay import OverlayInfo, move_label
     from realtime_dance.render.pose import body_layout, motion_points, skeleton_parents
 
     music = analyze_music(audio)
@@ -293,12 +306,26 @@ def _render_offline(
     draw.parents = skeleton_parents(dance.motion.skeleton)
     draw.layout = body_layout(dance.motion.skeleton)
     drawn = dance.motion.sample(np.arange(n_frames) / fps)
+    # per slot: where it starts [s], its move's name, the music's intensity (its quantile)
+    starts = np.array([slot.start_s for slot in dance.slots])
+    names = [move_label(db.clips[c.clip].name) for c in dance.chosen]
+    level = np.array([seg.intensity for seg in music.segments], dtype=np.float64)
+    quantile = np.argsort(np.argsort(level)) / max(1, level.size - 1)
+    seg_of = [slot.segment for slot in dance.slots]
     chunk = 256
     for a in range(0, n_frames, chunk):
         times = np.arange(a, min(n_frames, a + chunk)) / fps
         points = motion_points(dance.motion.sample(times))
         for k, t in enumerate(times):
-            draw(points[k], _flash(t, beats), 1.0 / fps)
+            flash = _flash(t, beats)
+            i = max(0, int(np.searchsorted(starts, t, side="right")) - 1)
+            info = OverlayInfo(
+                music.tempo_bpm if t >= beats[0] else None,
+                names[i] if names else "",
+                float(quantile[seg_of[i]]) if seg_of else None,
+                flash,
+            )
+            draw(points[k], flash, 1.0 / fps, info)
     return drawn
 
 
@@ -322,6 +349,7 @@ def _render_streaming(
     from offline.synthesis.graph import build_graph
     from realtime_dance.picker import Picker
     from realtime_dance.record import Recorder
+    from realtime_dance.render.overlay import OverlayInfo, move_label
     from realtime_dance.render.pose import body_layout, pose_points, skeleton_parents
     from realtime_dance.session import EventLog, LiveStatus, LoopedFeeder, make_ring, run_session
 
@@ -331,13 +359,24 @@ def _render_streaming(
     status = LiveStatus()
     record = Recorder(picker, fps)
 
+    names = [move_label(c.name) for c in db.clips]
+
     def draw_until(now_s: float) -> None:
         record.until(now_s, limit=n_frames)
         while draw.frames < record.n_frames:
             k = draw.frames
             pose = record.pose(k)
             points = None if pose is None else pose_points(picker.skeleton, *pose)
-            draw(points, _flash(k / fps, status.beats_s), 1.0 / fps)
+            flash = _flash(k / fps, status.beats_s)
+            view = picker.view
+            info = OverlayInfo(
+                status.tempo_bpm,
+                names[view[-1].clip] if view else "",
+                picker.music_level,
+                flash,
+                "" if status.tempo_bpm else "listening...",
+            )
+            draw(points, flash, 1.0 / fps, info)
 
     source = LoopedFeeder(y, make_ring(sr, 1), samplerate=sr)
     with EventLog(None) as events:

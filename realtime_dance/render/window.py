@@ -4,7 +4,8 @@ The window runs on the main thread (glfw wants it) and never waits on the analys
 which runs in its own thread: every frame it reads the clock, asks the picker for the
 planned pose at that time (the picker publishes its plan as an immutable snapshot),
 draws, and swaps at the display rate. Keys: space pauses and resumes a replay, the arrow
-keys orbit the camera (it returns to the front view 8 s after the last), Esc or q quits;
+keys orbit the camera (it returns to the front view 8 s after the last), h shows or hides
+the overlay (tempo, beat pulse, move, intensity), Esc or q quits;
 the window can be resized. The title shows the tempo and the clip being danced; the floor
 flashes on each beat.
 """
@@ -14,11 +15,15 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from realtime_dance.render import DisplayError
 from realtime_dance.render.pose import BodyLayout
+
+if TYPE_CHECKING:
+    from realtime_dance.render.overlay import OverlayInfo
 
 FLASH_S: float = 0.15
 """Decay time of the beat flash [s]."""
@@ -90,6 +95,7 @@ class DanceWindow:
         import glfw
         import moderngl
 
+        from realtime_dance.render.overlay import Overlay
         from realtime_dance.render.scene import Camera, Framer, SkeletonScene
 
         self._glfw = glfw
@@ -115,6 +121,7 @@ class DanceWindow:
         self.scene = SkeletonScene(self.ctx)
         self.camera = Camera()
         self.framer = Framer(self.camera)
+        self.overlay = Overlay(self.ctx)
         self.paused = False
         self.on_pause: Callable[[bool], None] | None = None
         self._title = title
@@ -130,6 +137,8 @@ class DanceWindow:
         elif key == glfw.KEY_SPACE and action == glfw.PRESS and self.on_pause is not None:
             self.paused = not self.paused
             self.on_pause(self.paused)
+        elif key == glfw.KEY_H and action == glfw.PRESS:
+            self.overlay.visible = not self.overlay.visible
         elif key == glfw.KEY_LEFT:
             self.camera.orbit(-ORBIT_STEP_RAD, 0.0)
             self.framer.user_orbit()
@@ -142,6 +151,22 @@ class DanceWindow:
         elif key == glfw.KEY_DOWN:
             self.camera.orbit(0.0, -ORBIT_STEP_RAD)
             self.framer.user_orbit()
+
+    def show_status(self, text: str) -> None:
+        """Draw one frame with only ``text`` on it (while the library loads), and swap."""
+        from realtime_dance.render.overlay import OverlayInfo
+
+        glfw = self._glfw
+        width, height = glfw.get_framebuffer_size(self.window)
+        if width > 0 and height > 0:
+            self.ctx.screen.use()
+            self.ctx.viewport = (0, 0, width, height)
+            self.ctx.clear(*self.scene.background)
+            self.overlay.draw(OverlayInfo(status=text), (width, height))
+            glfw.swap_buffers(self.window)
+            self.frames += 1
+        glfw.set_window_title(self.window, f"dance - {text}")
+        glfw.poll_events()
 
     @property
     def should_close(self) -> bool:
@@ -158,6 +183,7 @@ class DanceWindow:
         beats: Callable[[], tuple[float, ...]],
         title: Callable[[], str],
         done: Callable[[], bool],
+        info: Callable[[float], OverlayInfo] | None = None,
     ) -> None:
         """Draw until the user quits or ``done()``: the pose at ``clock()`` every frame.
 
@@ -172,6 +198,8 @@ class DanceWindow:
             The body the points make (:func:`~realtime_dance.render.pose.body_layout`).
         beats, title, done : callables
             Recent beat times [s], the window title, and whether the session has ended.
+        info : callable(pulse) -> OverlayInfo, optional
+            What the overlay shows, given the beat pulse now (``h`` toggles it).
         """
         glfw = self._glfw
         last_title = 0.0
@@ -188,6 +216,7 @@ class DanceWindow:
             if width > 0 and height > 0:
                 self.ctx.screen.use()
                 self.ctx.viewport = (0, 0, width, height)
+                flash = beat_flash(t, beats())
                 if points is not None:
                     self.framer.update(points, dt, width / height)
                     self.scene.draw(
@@ -195,12 +224,14 @@ class DanceWindow:
                         parents,
                         size=(width, height),
                         camera=self.camera,
-                        flash=beat_flash(t, beats()),
+                        flash=flash,
                         floor_y=self.framer.floor_y,
                         layout=layout,
                     )
                 else:
                     self.ctx.clear(*self.scene.background)
+                if info is not None:
+                    self.overlay.draw(info(flash), (width, height))
                 glfw.swap_buffers(self.window)
                 self.frames += 1
             if now - last_title > 0.25:
@@ -210,6 +241,7 @@ class DanceWindow:
 
     def close(self) -> None:
         """Release the GL objects and the window."""
+        self.overlay.release()
         self.scene.release()
         self._glfw.destroy_window(self.window)
         self._glfw.terminate()
