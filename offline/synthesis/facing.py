@@ -50,11 +50,12 @@ TURN_SHARE: float = 0.4
 """While the clip turns, the correction may add this share of its turn rate: a turn of 360
 degrees stays a turn (of 216-504 degrees), and a dancer who turns often still comes back.
 
-Measured on two offline CMU salsa dances and a streamed default-library dance (share of
-frames within 60 degrees of the camera; foot skating): uncorrected 0.27 / 0.30 / 0.13;
-dead zone 30, 90 deg/s and 0.4 of the turn 0.83 / 0.69 / 0.96 (skating 0.129 -> 0.144,
-0.269 -> 0.321, 0.0002 -> 0.0006); without the share of the turn 0.67 / 0.51 / 0.88;
-with 0.6, 0.95 / 0.75 / 1.0 but turns cut to a third."""
+Measured with the final weights (:func:`motion_weight`) on two offline CMU salsa dances
+and a streamed default-library dance (share of frames within 60 degrees of the camera;
+foot skating): uncorrected 0.27 / 0.30 / 0.13 (skating 0.129 / 0.269 / 0.000); with 0.4
+of the turn 0.67 / 0.51 / 0.85 (0.137 / 0.293 / 0.000); without 0.60 / 0.49 / 0.85; with
+0.6, 0.54 / 0.59 / 0.85. The salsa takes turn a quarter of the time and more, and
+stay below 80 %."""
 
 _UP = 1  # y
 
@@ -151,9 +152,9 @@ def motion_weight(points_m: np.ndarray, dt_s: float) -> np.ndarray:
     the whole body (Laban's weight effort, §4.2); turning the body there moves the hands,
     0.5 m from the axis, at 0.8 m/s per 90 deg/s and blurs the stop, so the correction is
     carried by the motion itself. Measured on six streamed default-library dances (beat
-    alignment of the drawn motion, music -> motion, mean): uncorrected 0.883 (front share
-    0.09-0.98, mean 0.54); unweighted 0.878 (front 0.96-1.0); weighted 0.883 (front
-    0.85-1.0, mean 0.94).
+    alignment of the drawn motion, music -> motion, mean; front share min / mean):
+    uncorrected 0.883 (0.09 / 0.54); unweighted 0.874 (0.89 / 0.96); weighted 0.881
+    (0.80 / 0.91).
     """
     p = np.asarray(points_m, dtype=np.float64)
     if p.shape[0] < 2:

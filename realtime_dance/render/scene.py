@@ -716,42 +716,25 @@ class SkeletonScene:
         quad = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype=np.float32)
         self.shadow_vbo = ctx.buffer(quad.tobytes())
 
-        self.bone_vao = ctx.vertex_array(
-            self.mesh_program,
-            [
-                (self.cylinder_vbo, "3f 3f", "in_pos", "in_normal"),
-                (self.bone_instances, "3f 3f 2f/i", "i_a", "i_b", "i_radius"),
-            ],
-            index_buffer=self.cylinder_ibo,
-            index_element_size=4,
-        )
-        self.accent_vao = ctx.vertex_array(
-            self.mesh_program,
-            [
-                (self.cylinder_vbo, "3f 3f", "in_pos", "in_normal"),
-                (self.accent_instances, "3f 3f 2f/i", "i_a", "i_b", "i_radius"),
-            ],
-            index_buffer=self.cylinder_ibo,
-            index_element_size=4,
-        )
-        self.joint_vao = ctx.vertex_array(
-            self.mesh_program,
-            [
-                (self.sphere_vbo, "3f 3f", "in_pos", "in_normal"),
-                (self.joint_instances, "3f 1f/i", "i_a", "i_radius"),
-            ],
-            index_buffer=self.sphere_ibo,
-            index_element_size=4,
-        )
-        self.head_vao = ctx.vertex_array(
-            self.mesh_program,
-            [
-                (self.sphere_vbo, "3f 3f", "in_pos", "in_normal"),
-                (self.head_instances, "3f 1f/i", "i_a", "i_radius"),
-            ],
-            index_buffer=self.sphere_ibo,
-            index_element_size=4,
-        )
+        def mesh_vao(
+            vbo: moderngl.Buffer, ibo: moderngl.Buffer, instances: moderngl.Buffer, sphere: bool
+        ) -> moderngl.VertexArray:
+            """A mesh (cylinder or sphere) drawn once per instance (bone or sphere rows)."""
+            layout = ("3f 1f/i", "i_a", "i_radius") if sphere else (
+                "3f 3f 2f/i", "i_a", "i_b", "i_radius"
+            )  # fmt: skip
+            return ctx.vertex_array(
+                self.mesh_program,
+                [(vbo, "3f 3f", "in_pos", "in_normal"), (instances, *layout)],
+                index_buffer=ibo,
+                index_element_size=4,
+            )
+
+        cyl, sph = (self.cylinder_vbo, self.cylinder_ibo), (self.sphere_vbo, self.sphere_ibo)
+        self.bone_vao = mesh_vao(*cyl, self.bone_instances, sphere=False)
+        self.accent_vao = mesh_vao(*cyl, self.accent_instances, sphere=False)
+        self.joint_vao = mesh_vao(*sph, self.joint_instances, sphere=True)
+        self.head_vao = mesh_vao(*sph, self.head_instances, sphere=True)
         self.grid_vao = ctx.vertex_array(self.grid_program, [(self.grid_vbo, "3f", "in_pos")])
         self.shadow_vao = ctx.vertex_array(self.shadow_program, [(self.shadow_vbo, "2f", "in_uv")])
         self._objects: list[moderngl.Buffer | moderngl.VertexArray | moderngl.Program] = [
