@@ -40,7 +40,7 @@ RATE_DEG_S: float = 90.0
 PIVOT_SOFT_M: float = 0.02
 """The pivot moves from one ankle to the other as their heights cross, over about this
 height difference [m] (:func:`pivots`)."""
-FULL_SPEED_M_S: float = 1.6
+FULL_SPEED_M_S: float = 0.4
 """Mean body-point speed at which the correction runs at full rate [m/s]
 (:func:`motion_weight`)."""
 STILL_WEIGHT: float = 0.0
@@ -151,10 +151,11 @@ def motion_weight(points_m: np.ndarray, dt_s: float) -> np.ndarray:
     :data:`FULL_SPEED_M_S`, clipped to [:data:`STILL_WEIGHT`, 1]. A key-pose is a stop of
     the whole body (Laban's weight effort, §4.2); turning the body there moves the hands,
     0.5 m from the axis, at 0.8 m/s per 90 deg/s and blurs the stop, so the correction is
-    carried by the motion itself. Measured on six streamed default-library dances (beat
-    alignment of the drawn motion, music -> motion, mean; front share min / mean):
-    uncorrected 0.883 (0.09 / 0.54); unweighted 0.874 (0.89 / 0.96); weighted 0.881
-    (0.80 / 0.91).
+    carried by the motion itself. Measured on six streamed default-library dances and an
+    offline one (beat alignment of the drawn motion, music -> motion, mean; front share
+    min / mean): uncorrected 0.892 (0.09 / 0.51); full rate at 1.6 m/s 0.890 (0.64 /
+    0.87: a step turn that keeps turning slowly outran it); at 0.4 m/s 0.889 (0.83 /
+    0.94); at 0.25 m/s 0.885. Unweighted, on the six streamed ones: 0.874 against 0.883.
     """
     p = np.asarray(points_m, dtype=np.float64)
     if p.shape[0] < 2:

@@ -52,21 +52,23 @@ DEFAULT_FOV_Y_DEG = 40.0
 SMOOTHING_S = 0.5
 """Time constant of the camera's follow [s] (see :meth:`Camera.update`)."""
 
-FRAME_SHARE = 0.71
+FRAME_SHARE = 0.705
 """The pose's height over the frame's height that :class:`Framer` aims at (60-75 %; its
 envelope only errs smaller)."""
 FRAME_WIDTH_SHARE = 0.9
 """...and at most this share of the frame's width."""
-EXTENT_RELEASE_S = 0.3
+EXTENT_RELEASE_S = 0.15
 """Time constant at which the framed size shrinks after arms come down [s] (it grows at
 once)."""
-ZOOM_OUT_S = 0.08
-ZOOM_IN_S = 0.3
+ZOOM_OUT_S = 0.05
+ZOOM_IN_S = 0.25
 """Time constants of the camera distance: out at once, so nothing leaves the frame; in a
 little slower [s]. Measured on three dances at 1280x720, 30 fps (a streamed and an offline
 default-library dance, an offline CMU salsa dance): the pose's height 60-75 % of the frame
-on 97 / 99 / 96 % of the frames, every point inside on all; with a 2 s release and 1.5 s
-in, 84 / 92 / 80 %."""
+on 99 / 100 / 98 % of the frames, every point inside on all; with a 2 s release and 1.5 s
+in, 84 / 92 / 80 %; with 0.3 s both ways 97 / 99 / 96 %, but 92 % on two offline dances
+of `benchmarks/readable.py`, whose poses crouch and open within a beat. The price of the
+15 % band: the zoom follows the pose's height within a fifth of a second."""
 FLOOR_RISE_M_S = 0.01
 """How fast the drawn floor may rise to the lowest point [m/s] (it sinks at once): a jump
 does not lift the floor."""
