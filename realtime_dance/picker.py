@@ -382,14 +382,13 @@ class Picker:
             self._wrists = []
             self._chest = None
             body = None
-        self._body = None
-        try:
-            self._rest_heading: float | None = rest_heading_rad(first)
-            self._body = body if self._ankles else None  # a BodyMap
-        except (DanceError, KeyError):  # no hips to tell the front by: not steered
-            self._rest_heading = None
-        if not self._ankles:
-            self._rest_heading = None  # no feet to turn on: not steered
+        self._body = body if self._ankles else None  # no feet to turn on: not steered
+        self._rest_heading: float | None = None
+        if self._body is not None:
+            try:
+                self._rest_heading = rest_heading_rad(first)
+            except (DanceError, KeyError):  # no hips to tell the front by: not steered
+                self._body = None
         usable = np.array([c.motion.skeleton.names == first.names for c in db.clips])
         nc = graph.node_clip
         n = nc.size
@@ -1034,7 +1033,7 @@ class Picker:
         so no frame already drawn changes. The first knot faces the first pose front.
         """
         view = tuple(self.moves)
-        if self._rest_heading is not None and self._body is not None and view:
+        if self._body is not None and self._rest_heading is not None and view:
             first = not self._front_t.size
             t_last = view[0].start_s - FRONT_DT_S if first else float(self._front_t[-1])
             # up to the plan's end, but not through an hour's rest: FRONT_AHEAD_S into the
@@ -1057,19 +1056,18 @@ class Picker:
                 before = body_pts[:1] if self._front_points is None else self._front_points[None]
                 w = motion_weight(np.concatenate([before, body_pts]), FRONT_DT_S)[1:]
                 self._front_points = body_pts[-1]
-                if first:  # the first pose faces front where it stands
-                    c0 = float(h[0])
-                    shift0 = piv[0] - quat_apply(yaw_quats(np.array(-c0)), piv[0])
-                    pivot0 = piv[0]
+                if first:  # a start: the first pose faces front where it stands
+                    c, tau = steer_pivoted(h, piv, FRONT_DT_S, weight=w)
                 else:
-                    c0, shift0, pivot0 = (
-                        float(self._front_c[-1]),
-                        self._front_tau[-1],
-                        self._front_pivot,
+                    c, tau = steer_pivoted(
+                        h,
+                        piv,
+                        FRONT_DT_S,
+                        c0_rad=float(self._front_c[-1]),
+                        shift0_m=self._front_tau[-1],
+                        pivot0_m=self._front_pivot,
+                        weight=w,
                     )
-                c, tau = steer_pivoted(
-                    h, piv, FRONT_DT_S, c0_rad=c0, shift0_m=shift0, pivot0_m=pivot0, weight=w
-                )
                 keep = max(0, FRONT_KEEP - n)
                 self._front_t = np.concatenate([self._front_t[len(self._front_t) - keep :], times])
                 self._front_c = np.concatenate([self._front_c[len(self._front_c) - keep :], c])

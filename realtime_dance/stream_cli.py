@@ -74,6 +74,7 @@ def open_window(motions: str) -> DanceWindow:
 
     window = DanceWindow(title="dance")
     folder = Path(motions)
+    # a count for the line only; the database's own search would import it first (1 s)
     n = sum(1 for p in folder.rglob("*") if p.name.endswith((".bvh", ".bvh.gz", ".amc")))
     window.show_status(f"loading {n} clips..." if n else "loading the motion library...")
     return window

@@ -183,8 +183,8 @@ def steer_pivoted(
     pivot_m: np.ndarray,
     dt_s: float,
     *,
-    c0_rad: float,
-    shift0_m: np.ndarray,
+    c0_rad: float | None = None,
+    shift0_m: np.ndarray | None = None,
     pivot0_m: np.ndarray | None = None,
     weight: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -202,10 +202,12 @@ def steer_pivoted(
     headings : np.ndarray [shape=(T,)] [rad]
     pivot_m : np.ndarray [shape=(T, 3)] [m]
     dt_s : float > 0 [s]
-    c0_rad : float [rad]
-        The correction before the first sample.
-    shift0_m : np.ndarray [shape=(3,)] [m]
-        The shift before the first sample.
+    c0_rad : float [rad], optional
+        The correction before the first sample (continuing an earlier call). Default: a
+        start, where the first pose faces front and stays where it stands (``c0`` is its
+        heading, the shift turns it about its pivot).
+    shift0_m : np.ndarray [shape=(3,)] [m], optional
+        The shift before the first sample (with ``c0_rad``; default for a start).
     pivot0_m : np.ndarray [shape=(3,)] [m], optional
         The pivot before the first sample (default: the first sample's).
     weight : np.ndarray [shape=(T,)], optional
@@ -216,8 +218,13 @@ def steer_pivoted(
     c : np.ndarray [shape=(T,)] [rad]
     tau : np.ndarray [shape=(T, 3)] [m]
     """
-    c = steer_front(headings, dt_s, c0_rad, weight)
     f = np.asarray(pivot_m, dtype=np.float64)
+    if c0_rad is None:  # a start: the first pose faces front where it stands
+        c0_rad = float(np.asarray(headings)[0])
+        shift0_m = f[0] - quat_apply(yaw_quats(np.array(-c0_rad)), f[0])
+    elif shift0_m is None:
+        raise ParameterError("steer_pivoted: shift0_m must come with c0_rad")
+    c = steer_front(headings, dt_s, c0_rad, weight)
     f_prev = np.concatenate([f[:1] if pivot0_m is None else np.asarray(pivot0_m)[None], f[:-1]])
     c_prev = np.concatenate([[c0_rad], c[:-1]])
     step = quat_apply(yaw_quats(-c_prev), f_prev) - quat_apply(yaw_quats(-c), f_prev)
@@ -246,10 +253,8 @@ def face_front(motion: Motion) -> Motion:
     pts = body.points(motion)
     h = headings_rad(motion.rotations[:, 0], rest_heading_rad(motion.skeleton))
     piv = pivots(pts["l_ankle"], pts["r_ankle"])
-    c0 = float(h[0])
-    shift0 = piv[0] - quat_apply(yaw_quats(np.array(-c0)), piv[0])  # the first pose stays put
     w = motion_weight(np.stack(list(pts.values()), axis=1), 1.0 / motion.fps)
-    c, tau = steer_pivoted(h, piv, 1.0 / motion.fps, c0_rad=c0, shift0_m=shift0, weight=w)
+    c, tau = steer_pivoted(h, piv, 1.0 / motion.fps, weight=w)
     turn = yaw_quats(-c)
     rot = motion.rotations.copy()
     rot[:, 0] = quat_mul(turn, rot[:, 0])
