@@ -47,7 +47,7 @@ def quality(data: Path, cache: Path, n_pieces: int) -> None:
         dance = synthesize(music, db, cache_dir=str(cache))
         ours = dance_metrics(dance, music, db)
         loss_rows.append([path.stem, *hit_f_losses(dance, music, db)])
-        base = dance_metrics(random_dance(music, db, seed=0), music, db)
+        base = dance_metrics(random_dance(music, db, seed=0, cache_dir=str(cache)), music, db)
         truth = np.loadtxt(path.with_suffix(".beats"), comments="#", ndmin=2)[:, 0]
         kp = motion_features(body_frames(dance.motion)).keyposes_s
         f_truth = metrics.hit_f_measure(truth, kp)[0]

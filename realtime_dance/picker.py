@@ -64,7 +64,10 @@ from offline.errors import DanceError
 from offline.motion.database import MotionDatabase, move_name
 from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul
 from offline.synthesis.candidates import STRETCHES
+from offline.synthesis.ending import StanceJoints, breathe, standing_poses
 from offline.synthesis.facing import (
+    SPIN_MATCH_DEG_S,
+    heading_rates_deg_s,
     headings_rad,
     motion_weight,
     pivots,
@@ -152,20 +155,6 @@ a beat), longer where the poses are far apart, up to what :meth:`Picker.settle` 
 allowed (the session: within two beats of the music's end)."""
 REST_HOLD_S: float = 3600.0
 """Provisional length of a rest [s]: it lasts until a beat is published again."""
-STAND_FOOT_M: float = 0.04
-"""A standing pose has both ankles within this height of the clip's lowest [m] ..."""
-STAND_WIDTH_M: float = 0.45
-"""... no more than this far apart horizontally [m] ..."""
-HANDS_DOWN_M: float = 0.05
-"""... and both wrists at most this much above the root (the pelvis) [m]: arms down."""
-BREATH_PERIOD_S: float = 4.0
-"""While resting: a breath every this many seconds ..."""
-BREATH_DEG: float = 1.5
-"""... bending the chest this far forward and back [degrees] ..."""
-SHIFT_PERIOD_S: float = 7.0
-"""... and the weight shifted from foot to foot this slowly [s] ..."""
-SHIFT_M: float = 0.012
-"""... by this much [m] (the root only: the feet do not move)."""
 STOP_WEIGHT: float = 2.0
 """Cost of a jump to a clip per share of its key-poses that are no visible stop: not
 within :data:`STOP_WINDOW_S` of a minimum of its joint speed
@@ -190,10 +179,6 @@ FRONT_AHEAD_S: float = 8.0
 """The correction is computed at most this far into the last move [s]."""
 FRONT_KEEP: int = 2400
 """Knots kept (two minutes): :meth:`Picker.sample` is asked for recent times only."""
-SPIN_MATCH_DEG_S: float = 180.0
-"""A jump needs the two poses' heading turning at rates this close [degrees/s]: the graph's
-velocity similarity (Eq. 24) is taken in the body's own frame and misses a spin, and a seam
-out of a salsa turn at 990 deg/s moved the hands 28 cm in a frame."""
 _UP = 1  # y is up in the file axes
 
 
@@ -458,69 +443,27 @@ class Picker:
         self.reset()
 
     def _node_yaw_rates(self, db: MotionDatabase, graph: MotionGraph) -> np.ndarray:
-        """Per node: how fast the root's heading turns there [degrees/s] (central difference
-        over +-1/60 s of the clip)."""
+        """Per node: how fast the root's heading turns there [degrees/s]
+        (:func:`offline.synthesis.facing.heading_rates_deg_s`)."""
         nc, t = graph.node_clip, graph.node_time_s
         out = np.zeros(nc.size)
-        h = 1.0 / 60.0
         for c, clip in enumerate(db.clips):
             idx = np.flatnonzero(nc == c)
-            if idx.size == 0:
-                continue
-            m = clip.motion
-            lo = m.sample(np.clip(t[idx] - h, 0.0, m.duration_s)).rotations[:, 0]
-            hi = m.sample(np.clip(t[idx] + h, 0.0, m.duration_s)).rotations[:, 0]
-            yaw_lo = 2.0 * np.arctan2(lo[:, _UP], lo[:, 3])
-            yaw_hi = 2.0 * np.arctan2(hi[:, _UP], hi[:, 3])
-            turn = np.angle(np.exp(1j * (yaw_hi - yaw_lo)))
-            out[idx] = np.degrees(turn) / (2.0 * h)
+            if idx.size:
+                out[idx] = heading_rates_deg_s(clip.motion, t[idx])
         return out
 
     def _rest_poses(
         self, db: MotionDatabase, graph: MotionGraph, usable: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The standing poses a rest may hold: (clip, clip time [s], node) each.
-
-        Candidates are every key-pose node and every clip's first frame (where the shipped
-        moves stand at home); a pose stands if both ankles are down
-        (:data:`STAND_FOOT_M` above the lowest they go among the candidates), no more
-        than :data:`STAND_WIDTH_M` apart, and both wrists are down (:data:`HANDS_DOWN_M`).
-        ``node`` is the node the dance plays on from after the rest (the clip's first for a
-        first frame). Without recognisable feet, every usable node is a rest pose.
-        """
-        nc, t = graph.node_clip, graph.node_time_s
-        if not self._ankles:
-            every = np.flatnonzero(usable[nc])
-            return nc[every], t[every], every
-        clips: list[int] = []
-        times: list[float] = []
-        nodes: list[int] = []
-        for c, clip in enumerate(db.clips):
-            idx = np.flatnonzero((nc == c) & self._usable)
-            if idx.size == 0:
-                continue
-            m = clip.motion
-            cand_t = np.concatenate([[0.0], t[idx]])
-            cand_n = np.concatenate([[idx[0]], idx])
-            pts = m.sample(cand_t).global_transforms()[1]  # (k, J, 3)
-            at = pts[:, self._ankles]  # (k, 2, 3)
-            # the clip's floor: the lowest its ankles go over its key-poses (a sample of the
-            # clip; the whole clip's transforms would double the picker's start-up)
-            floor = float(np.percentile(at[..., _UP], 2))
-            low = np.all(at[..., _UP] - floor <= STAND_FOOT_M, axis=1)
-            apart = at[:, 0] - at[:, 1]
-            apart[:, _UP] = 0.0
-            ok = low & (np.linalg.norm(apart, axis=1) <= STAND_WIDTH_M)
-            if self._wrists:  # arms down: both wrists below the pelvis's height + a margin
-                hips = pts[:, 0, _UP]
-                ok &= np.all(pts[:, self._wrists, _UP] <= hips[:, None] + HANDS_DOWN_M, axis=1)
-            clips += [c] * int(ok.sum())
-            times += cand_t[ok].tolist()
-            nodes += cand_n[ok].tolist()
-        if not clips:  # nobody stands still in this library: any usable node will do
-            nodes_all = np.flatnonzero(self._usable)
-            return nc[nodes_all], t[nodes_all], nodes_all
-        return np.asarray(clips), np.asarray(times), np.asarray(nodes, dtype=np.int64)
+        """The standing poses a rest may hold: (clip, clip time [s], node) each
+        (:func:`offline.synthesis.ending.standing_poses` over the usable nodes)."""
+        joints = (
+            StanceJoints(tuple(self._ankles), tuple(self._wrists), self._chest)
+            if self._ankles
+            else None
+        )
+        return standing_poses(db, graph, self._usable, joints)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -972,7 +915,7 @@ class Picker:
         or up to ``within_s`` where the poses are far apart; moves planned after ``now_s``
         are dropped. The rest lasts until
         the next :meth:`on_beat`, which plays on from it. While resting the dancer
-        breathes and shifts its weight (:data:`BREATH_DEG`, :data:`SHIFT_M`). Returns the
+        breathes and shifts its weight (:func:`offline.synthesis.ending.breathe`). Returns the
         rest move (None if already resting or nothing is planned).
         """
         if not self.moves or self.resting:
@@ -1092,16 +1035,13 @@ class Picker:
         return root, rot
 
     def _breathe(self, root: np.ndarray, rot: np.ndarray, since_s: float, yaw: np.ndarray) -> None:
-        """Breathing and a weight shift, ``since_s`` into a rest, in place; zero and still
-        at its start (sine phases), so the settling blend is undisturbed."""
+        """Breathing and a weight shift, ``since_s`` into a rest, in place
+        (:func:`offline.synthesis.ending.breathe`, one frame)."""
         if since_s <= 0.0:
             return
-        breath = np.radians(BREATH_DEG) * np.sin(np.pi * since_s / BREATH_PERIOD_S) ** 2
-        if self._chest is not None:
-            bend = np.array([np.sin(0.5 * breath), 0.0, 0.0, np.cos(0.5 * breath)])
-            rot[self._chest] = quat_mul(rot[self._chest], bend)
-        side = quat_apply(yaw, np.array([1.0, 0.0, 0.0]))
-        root += SHIFT_M * np.sin(np.pi * since_s / SHIFT_PERIOD_S) ** 2 * side
+        roots, rots = root[None], rot[None]
+        breathe(roots, rots, np.array([since_s]), yaw, self._chest)
+        root[:], rot[:] = roots[0], rots[0]
 
     def _plan_seam(
         self, prev: Move, move: Move, now_s: float, *, after_s: float | None = None

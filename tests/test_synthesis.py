@@ -99,30 +99,53 @@ def test_time_warp_snaps_key_poses_holds_them_and_stays_monotone() -> None:
     assert speed_held[mid] > 1.1 * speed_plain[mid]
 
 
-def test_the_dance_comes_to_rest_after_the_last_beat(music, library) -> None:  # type: ignore[no-untyped-def]
-    from offline.synthesis.synthesize import REST_SETTLE_S, come_to_rest
+def test_the_dance_finishes_into_a_stance_after_the_last_beat(music, library) -> None:  # type: ignore[no-untyped-def]
+    """After the last beat: the move runs on into a standing pose within two beats, held."""
+    import dataclasses
+
+    from offline.metrics import joint_speed
+    from offline.motion.body import map_skeleton
+    from offline.synthesis.ending import STAND_FOOT_M, STAND_WIDTH_M, close_dance
+    from offline.synthesis.graph import build_graph
+    from offline.synthesis.synthesize import closing
 
     dance = synthesize(music, library)
     moving = dance.motion
-    last = float(music.beats_s[-1]) - 4.0  # pretend the beat stops 4 s before the end
-    rested = come_to_rest(moving, last)
-    fps = moving.fps
-    t0 = round((last - REST_SETTLE_S / 2) * fps)
-    assert rested.n_frames == moving.n_frames
-    # untouched before the settle, then still from the moment it arrives
-    np.testing.assert_allclose(rested.positions()[:t0], moving.positions()[:t0], atol=1e-9)
-    pos = rested.positions()
-    arrive = round((last + REST_SETTLE_S / 2) * fps) + 1
-    assert np.abs(np.diff(pos[arrive:], axis=0)).max() < 1e-9
-    # it holds the pose the dance had on the last beat
-    at_beat = moving.positions()[round(last * fps)]
-    assert np.abs(pos[-1] - at_beat).max() < 0.02
-    # and it slows down smoothly: no frame moves faster than the dance did near there
-    speed = np.linalg.norm(np.diff(pos, axis=0), axis=-1).max(axis=1)
-    speed0 = np.linalg.norm(np.diff(moving.positions(), axis=0), axis=-1).max(axis=1)
-    assert speed[t0 : arrive + 1].max() <= speed0[t0 - 12 : arrive + 1].max() + 1e-6
-    # the dance moved there before
-    assert speed0[arrive:].max() > 1e-3
+    # pretend the beat stops 5 s before the end: the dance would step on through it
+    beats = music.beats_s[music.beats_s < music.duration_s - 5.0]
+    early = dataclasses.replace(music, beats_s=beats)
+    ending = closing(early, library, build_graph(library), dance.chosen, dance.slots)
+    assert ending is not None and ending.joints is not None
+    last, beat = ending.last_beat_s, ending.period_s
+    assert last == pytest.approx(float(beats[-1])) and beat == pytest.approx(0.5, abs=0.01)
+    closed = close_dance(moving, last, beat, ending.stance, ending.joints)
+    fps, t = moving.fps, moving.times_s
+    assert closed.n_frames == moving.n_frames
+    # untouched up to the last beat
+    k0 = int(np.searchsorted(t, last))
+    np.testing.assert_allclose(closed.positions()[:k0], moving.positions()[:k0], atol=1e-12)
+    # two beats on it stands: breathing only, where the dance itself kept moving
+    speed, speed0 = joint_speed(closed), joint_speed(moving)
+    after = t > last + 2 * beat
+    assert speed[after].max() < 0.03, speed[after].max()  # m/s, mean over joints
+    assert np.median(speed0[after]) > 0.1
+    assert speed[after].max() > 1e-4  # it breathes: not a frozen frame
+    # the closing pose is a stance: both feet down and together, arms down
+    body = map_skeleton(closed.skeleton)
+    pts = body.points(closed)
+    ankles = np.stack([pts["l_ankle"][-1], pts["r_ankle"][-1]])
+    floor = min(pts["l_ankle"][:, 1].min(), pts["r_ankle"][:, 1].min())
+    assert np.all(ankles[:, 1] - floor <= STAND_FOOT_M + 0.02), ankles[:, 1] - floor
+    gap = ankles[0] - ankles[1]
+    assert np.hypot(gap[0], gap[2]) <= STAND_WIDTH_M
+    assert max(pts["l_wrist"][-1, 1], pts["r_wrist"][-1, 1]) < pts["l_shoulder"][-1, 1] - 0.2
+    # it gets there smoothly: no faster than the dance moved just before the last beat
+    blend = (t >= last) & ~after
+    before = (t > last - 2.0) & (t < last)
+    assert speed[blend].max() <= 1.5 * speed0[before].max(), (speed[blend].max(), speed0[before].max())
+    # and it stays where the dance was (the root's ground position barely moves)
+    root = closed.root_positions
+    assert np.hypot(*(root[-1] - moving.root_positions[k0])[[0, 2]]) < 0.05
 
 
 def test_pin_puts_the_clip_where_asked(music, library) -> None:  # type: ignore[no-untyped-def]

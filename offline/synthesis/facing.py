@@ -57,7 +57,29 @@ of the turn 0.67 / 0.51 / 0.85 (0.137 / 0.293 / 0.000); without 0.60 / 0.49 / 0.
 0.6, 0.54 / 0.59 / 0.85. The salsa takes turn a quarter of the time and more, and
 stay below 80 %."""
 
+SPIN_MATCH_DEG_S: float = 180.0
+"""A seam between two clips needs their headings turning at rates this close [degrees/s]
+(:func:`heading_rates_deg_s`): the velocity similarity of Eq. 24 is taken in the body's own
+frame and misses a spin, so a seam could cut out of a spin and leave the body turned away
+(offline, a 360-degree jump turn cut after 170 degrees, then the next clip danced with the
+back to the camera), or start one mid-turn; streaming, a seam out of a salsa turn at 990
+deg/s moved the hands 28 cm in a frame. Both paths apply it."""
+
 _UP = 1  # y
+
+
+def heading_rates_deg_s(
+    motion: Motion, times_s: np.ndarray, *, h_s: float = 1.0 / 60.0
+) -> np.ndarray:
+    """How fast the root's heading turns at clip times ``times_s`` [degrees/s], ``(N,)``.
+
+    A central difference of :func:`root_yaw_rad` over +-``h_s`` (clamped to the clip).
+    """
+    t = np.asarray(times_s, dtype=np.float64)
+    lo = motion.sample(np.clip(t - h_s, 0.0, motion.duration_s)).rotations[:, 0]
+    hi = motion.sample(np.clip(t + h_s, 0.0, motion.duration_s)).rotations[:, 0]
+    turn = np.angle(np.exp(1j * (root_yaw_rad(hi) - root_yaw_rad(lo))))
+    return np.degrees(turn) / (2.0 * h_s)
 
 
 def rest_heading_rad(skeleton: Skeleton) -> float:

@@ -16,7 +16,14 @@ from offline.motion.database import MotionDatabase
 from offline.motion.features import motion_features
 from offline.music import MusicAnalysis
 from offline.synthesis.candidates import Candidate, make_slots
-from offline.synthesis.synthesize import Dance, library_fps, music_histogram, render
+from offline.synthesis.graph import build_graph
+from offline.synthesis.synthesize import (
+    Dance,
+    closing,
+    library_fps,
+    music_histogram,
+    render,
+)
 
 
 def dance_metrics(dance: Dance, music: MusicAnalysis, db: MotionDatabase) -> dict[str, float]:
@@ -107,10 +114,12 @@ def dance_report(dance: Dance, music: MusicAnalysis, db: MotionDatabase) -> dict
     }
 
 
-def random_dance(music: MusicAnalysis, db: MotionDatabase, *, seed: int = 0) -> Dance:
+def random_dance(
+    music: MusicAnalysis, db: MotionDatabase, *, seed: int = 0, cache_dir: str | None = None
+) -> Dance:
     """The baseline: a random piece of a random clip for each slot, at stretch 1, joined
     with the same transitions as :func:`~offline.synthesis.synthesize.synthesize` (and
-    coming to rest after the last beat the same way)."""
+    ending after the last beat the same way)."""
     rng = np.random.default_rng(seed)
     fps = library_fps(db)
     clips = [i for i, c in enumerate(db.clips) if abs(c.motion.fps - fps) < 1e-6]
@@ -122,6 +131,7 @@ def random_dance(music: MusicAnalysis, db: MotionDatabase, *, seed: int = 0) -> 
         room = max(0.0, db.clips[i].duration_s - slot.duration_s)
         start = float(rng.uniform(0.0, room))
         chosen.append(Candidate(slot.index, i, start, 1.0, False, 0.0, 1.0))
+    graph = build_graph(db, cache_dir=cache_dir)  # for the ending's stance
     motion, seams = render(
         chosen,
         slots,
@@ -129,6 +139,6 @@ def random_dance(music: MusicAnalysis, db: MotionDatabase, *, seed: int = 0) -> 
         fps=fps,
         duration_s=music.duration_s,
         snap=False,
-        rest_from_s=float(music.beats_s[-1]),
+        ending=closing(music, db, graph, chosen, slots),
     )
     return Dance(motion, slots, chosen, seams, float("nan"), (np.nan, np.nan))

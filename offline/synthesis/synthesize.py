@@ -9,7 +9,8 @@
    (§6.3, Eq. 25) is found exactly.
 5. Each chosen piece is time-warped so that its key-poses land on their beats, and the
    pieces are joined with C2 transitions that carry root position and heading over (§6.4).
-   After the last beat the dance comes to rest (:func:`come_to_rest`).
+   After the last beat the dance finishes into a standing pose and holds it
+   (:func:`offline.synthesis.ending.close_dance`).
 
 When no connectable sequence exists (pins can cause it), the connectivity thresholds are
 relaxed step by step and the search is run again, as the paper's "re-evaluates the motion
@@ -40,7 +41,8 @@ from offline.synthesis.candidates import (
     make_slots,
     pinned_candidates,
 )
-from offline.synthesis.facing import face_front
+from offline.synthesis.ending import StanceJoints, close_dance, standing_poses
+from offline.synthesis.facing import SPIN_MATCH_DEG_S, face_front, heading_rates_deg_s
 from offline.synthesis.intensity_match import MatchResult, best_sequence
 from offline.synthesis.transitions import join_pieces
 
@@ -61,9 +63,6 @@ only moves key-poses onto beats. On the 10 reference pieces (benchmarks/synthesi
 else as now) 0 -> 0.5 raised the key-pose hit F from 0.60-0.87 to 0.62-0.97 (pieces at
 >= 0.7: 7 -> 9) and music -> motion beat alignment from 1.2-2.7x the baseline's to
 3.0-7.0x."""
-REST_SETTLE_S: float = 0.5
-"""After the music's last beat the dance slows to a stop over this long [s] (see
-:func:`come_to_rest`)."""
 MAX_RUN_S: float = 16.0
 """Longest one move may play in a row [s] (slots of the same move back to back; the tempo
 variants of a move are one move, :func:`offline.motion.database.move_name`)."""
@@ -79,6 +78,18 @@ RELAX_STEPS: tuple[tuple[float, float], ...] = (
     (-1.0, 0.0),
 )
 """(pose, move) thresholds tried in turn when no connectable sequence exists."""
+
+
+@dataclass(frozen=True)
+class Ending:
+    """How a dance ends (:func:`closing`): after ``last_beat_s`` [s] it finishes into
+    ``stance`` (one frame) within two beats of ``period_s`` [s] and holds it, breathing by
+    ``joints`` (None: still)."""
+
+    last_beat_s: float
+    period_s: float
+    stance: Motion
+    joints: StanceJoints | None
 
 
 @dataclass(frozen=True)
@@ -175,7 +186,15 @@ def _edges(
     graph: graph_mod.MotionGraph,
     pose_min: float,
     move_min: float,
+    rate: _HeadingRates,
 ) -> list[np.ndarray]:
+    """Which candidate of each slot may follow which of the slot before.
+
+    An edge of the graph (Eq. 23-24) at these thresholds whose two ends turn alike
+    (:data:`offline.synthesis.facing.SPIN_MATCH_DEG_S`), or a continuation of the same
+    clip. The last of :data:`RELAX_STEPS` lets every pair through, the spin rule too.
+    """
+    spin = pose_min > -1.0 or move_min > 0.0
     edges = []
     for j in range(len(slots) - 1):
         a_list, b_list = cands[j], cands[j + 1]
@@ -185,12 +204,32 @@ def _edges(
         ok = (graph.pose[np.ix_(a_nodes, b_nodes)] >= pose_min) & (
             graph.move[np.ix_(a_nodes, b_nodes)] >= move_min
         )
+        if spin:  # no seam cuts out of a spin or into one
+            rate_a = np.array([rate(cl, t) for cl, t in ends])
+            rate_b = np.array([rate(c.clip, c.start_s) for c in b_list])
+            ok &= np.abs(rate_a[:, None] - rate_b[None, :]) <= SPIN_MATCH_DEG_S
         for ia, (cl, t_end) in enumerate(ends):
             for ib, b in enumerate(b_list):
                 if b.clip == cl and abs(b.start_s - t_end) <= CONTINUATION_S:
                     ok[ia, ib] = True
         edges.append(ok)
     return edges
+
+
+class _HeadingRates:
+    """Heading turn rates of library clips at given times [degrees/s], memoised
+    (:func:`offline.synthesis.facing.heading_rates_deg_s`)."""
+
+    def __init__(self, db: MotionDatabase) -> None:
+        self._db = db
+        self._memo: dict[tuple[int, float], float] = {}
+
+    def __call__(self, clip: int, time_s: float) -> float:
+        key = (clip, round(time_s, 4))
+        if key not in self._memo:
+            motion = self._db.clips[clip].motion
+            self._memo[key] = float(heading_rates_deg_s(motion, np.array([time_s]))[0])
+        return self._memo[key]
 
 
 def _violation(
@@ -362,36 +401,40 @@ def time_map(
     return CubicHermiteSpline(x, y, slopes, extrapolate=True)(times_s)
 
 
-def come_to_rest(motion: Motion, last_beat_s: float, settle_s: float = REST_SETTLE_S) -> Motion:
-    """The dance slowed to a stop at its pose of the last beat, held to the end.
+def closing(
+    music: MusicAnalysis,
+    db: MotionDatabase,
+    graph: graph_mod.MotionGraph,
+    chosen: Sequence[Candidate],
+    slots: Sequence[Slot],
+) -> Ending | None:
+    """How the dance ends: the standing pose most like the one danced on the last beat.
 
-    A song's beat stops before its file does (a last chord, a fade, silence: the reference
-    pieces have 2.5-22 s after their last beat), and a dancer who keeps stepping there
-    makes stops on no beat. The dance's own clock ``f(t)`` runs on unchanged until
-    ``t0 = last_beat_s - settle_s / 2``, then slows by ``f'(t) = 1 - smoothstep(u)``,
-    ``u = (t - t0) / settle_s``, which is C2 at both ends and arrives at ``last_beat_s``'s
-    pose as it stops. Not in the paper, whose dances end with their music clip.
-
-    Parameters
-    ----------
-    motion : Motion
-        The joined dance, frame ``f`` at ``f / fps`` music seconds.
-    last_beat_s : float [s]
-    settle_s : float > 0 [s]
-
-    Returns
-    -------
-    Motion
-        Same frame count; ``motion`` itself when the last beat is at or after its end (or
-        within ``settle_s / 2`` of its start).
+    The library's standing poses (:func:`offline.synthesis.ending.standing_poses`) ranked
+    by posture similarity (Eq. 23) to the key-pose nearest the clip time the last beat
+    falls on. None when the music has no beat.
     """
-    t = motion.times_s
-    t0 = last_beat_s - 0.5 * settle_s
-    if motion.n_frames < 2 or last_beat_s >= t[-1] or t0 <= 0:
-        return motion
-    u = np.clip((t - t0) / settle_s, 0.0, 1.0)
-    clock = np.where(t <= t0, t, t0 + settle_s * (u - u**3 + 0.5 * u**4))
-    return motion.sample(clock)
+    if music.beats_s.size == 0:
+        return None
+    last = float(music.beats_s[-1])
+    k = next((i for i, sl in enumerate(slots) if sl.start_s <= last < sl.end_s), len(slots) - 1)
+    cand, slot = chosen[k], slots[k]
+    clip = db.clips[cand.clip]
+    tau = time_map(cand, slot, clip.features.keyposes_s, np.array([last]))
+    node = graph.nearest_node(cand.clip, float(np.clip(tau[0], 0.0, clip.duration_s)))
+    skeleton = clip.motion.skeleton
+    usable = np.array(
+        [db.clips[c].motion.skeleton.names == skeleton.names for c in graph.node_clip]
+    )
+    joints = StanceJoints.of(skeleton)
+    clips, times, nodes = standing_poses(db, graph, usable, joints)
+    if clips.size == 0:
+        return None
+    best = int(np.argmax(graph.pose[node, nodes]))
+    stance = db.clips[int(clips[best])].motion.sample(np.array([float(times[best])]))
+    beats = music.beats_s
+    period = float(np.median(np.diff(beats))) if beats.size > 1 else 60.0 / music.tempo_bpm
+    return Ending(last, period, stance, joints)
 
 
 def library_fps(db: MotionDatabase) -> float:
@@ -466,17 +509,18 @@ def synthesize(
     seg_intensity = music_histogram(np.array([s.intensity for s in music.segments]))
     slot_music = np.array([seg_intensity[s.segment] for s in slots])
     motion_int = [np.array([c.intensity for c in cl]) for cl in cands]
+    rate = _HeadingRates(db)
     result = None
     used = RELAX_STEPS[0]
     for pose_min, move_min in RELAX_STEPS:
-        edges = _edges(cands, slots, graph, pose_min, move_min)
+        edges = _edges(cands, slots, graph, pose_min, move_min, rate)
         result = best_sequence(slot_music, motion_int, edges)
         used = (pose_min, move_min)
         if result is not None:
             break
     assert result is not None  # the last step allows every edge
     steps = RELAX_STEPS[RELAX_STEPS.index(used) + 1 :]
-    looser = [_edges(cands, slots, graph, pose, move) for pose, move in steps]
+    looser = [_edges(cands, slots, graph, pose, move, rate) for pose, move in steps]
     result, bans = _vary(result, cands, slots, db, edges, slot_music, motion_int, fixed, looser)
     chosen = [cands[j][k] for j, k in enumerate(result.choice)]
     timings["intensity"] = time.perf_counter() - t
@@ -489,7 +533,7 @@ def synthesize(
         fps=fps,
         duration_s=music.duration_s,
         blend_s=blend_s,
-        rest_from_s=float(music.beats_s[-1]),
+        ending=closing(music, db, graph, chosen, slots),
     )
     motion = face_front(motion)  # towards the audience (offline.synthesis.facing)
     timings["transitions"] = time.perf_counter() - t
@@ -506,12 +550,13 @@ def render(
     duration_s: float,
     blend_s: float = 0.25,
     snap: bool = True,
-    rest_from_s: float | None = None,
+    ending: Ending | None = None,
 ) -> tuple[Motion, np.ndarray]:
     """Time-warp each chosen piece onto its slot and join them (§6.4).
 
     With ``snap=False`` the pieces play linearly at their stretch (the benchmark baseline).
-    With ``rest_from_s`` (the last beat) the dance comes to rest there (:func:`come_to_rest`).
+    With an ``ending`` the dance finishes into its stance after the last beat
+    (:func:`offline.synthesis.ending.close_dance`).
 
     The dance has ``round(duration_s * fps) + 1`` frames, frame ``f`` at ``f / fps`` s;
     each frame belongs to the slot whose time span holds it.
@@ -540,8 +585,10 @@ def render(
             )
         )
     joined, seams = join_pieces(pieces, blend_s=blend_s)
-    if rest_from_s is not None:
-        joined = come_to_rest(joined, rest_from_s)
+    if ending is not None:
+        joined = close_dance(
+            joined, ending.last_beat_s, ending.period_s, ending.stance, ending.joints
+        )
     return Motion(
         joined.skeleton,
         fps,

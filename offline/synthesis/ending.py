@@ -1,0 +1,257 @@
+"""The end of a dance: after the music's last beat, a closing stance, held, breathing.
+
+The paper's dances end with their music clip. A song's beat stops before its file does (a
+last chord, a fade, silence: the reference pieces have 2.5-22 s after their last beat),
+and a dancer who stops mid-move and freezes there, one leg up, looks switched off. A
+dancer finishes: the move playing runs on while the body blends into a standing pose
+(both feet down, arms down) within :data:`CLOSE_BEATS` beats, and then holds it, breathing
+and shifting its weight a little (:func:`breathe`).
+
+Both paths use this module: the offline synthesis closes the dance after the last beat
+(:func:`close_dance`), and the streaming picker settles into the same kind of pose when the
+music stops (:func:`standing_poses`, :func:`breathe`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from offline.errors import DanceError
+from offline.motion.database import MotionDatabase
+from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul, quat_slerp
+from offline.synthesis.graph import MotionGraph
+
+STAND_FOOT_M: float = 0.04
+"""A standing pose has both ankles within this height of the clip's lowest [m] ..."""
+STAND_WIDTH_M: float = 0.45
+"""... no more than this far apart horizontally [m] ..."""
+HANDS_DOWN_M: float = 0.05
+"""... and both wrists at most this much above the root (the pelvis) [m]: arms down."""
+BREATH_PERIOD_S: float = 4.0
+"""While resting: a breath every this many seconds ..."""
+BREATH_DEG: float = 1.5
+"""... bending the chest this far forward and back [degrees] ..."""
+SHIFT_PERIOD_S: float = 7.0
+"""... and the weight shifted from foot to foot this slowly [s] ..."""
+SHIFT_M: float = 0.012
+"""... by this much [m] (the root only: the feet do not move)."""
+CLOSE_BEATS: float = 2.0
+"""The closing stance is reached within this many beats of the last one."""
+CLOSE_SHARE: float = 0.8
+"""...the blend into it lasting this share of them (a margin for the frame grid)."""
+
+_UP = 1  # y is up
+
+
+@dataclass(frozen=True)
+class StanceJoints:
+    """The joints a stance is judged and a breath is drawn by (indices into the skeleton).
+
+    Attributes
+    ----------
+    ankles : tuple of int
+        Left and right ankle.
+    wrists : tuple of int
+        Left and right wrist (may be empty: the arms are then not judged).
+    chest : int or None
+        The joint a breath bends (None: no breath, the weight shift only).
+    """
+
+    ankles: tuple[int, ...]
+    wrists: tuple[int, ...]
+    chest: int | None
+
+    @classmethod
+    def of(cls, skeleton: Skeleton) -> StanceJoints | None:
+        """The joints of a rig the body model knows, or None (no recognisable legs)."""
+        from offline.motion.body import map_skeleton
+
+        try:
+            body = map_skeleton(skeleton)
+            ankles = tuple(body.joints[f"{side}_ankle"] for side in ("l", "r"))
+            wrists = tuple(body.joints[f"{side}_wrist"] for side in ("l", "r"))
+        except (DanceError, KeyError):
+            return None
+        return cls(ankles, wrists, body.joints.get("chest"))
+
+
+def stands(points_m: np.ndarray, joints: StanceJoints, floor_m: float) -> np.ndarray:
+    """Which poses stand: both ankles down, close together, and the arms down, ``(k,)``.
+
+    Parameters
+    ----------
+    points_m : np.ndarray [shape=(k, J, 3)] [m]
+        Joint positions (y up), the root first.
+    joints : StanceJoints
+    floor_m : float [m]
+        The floor the ankles stand on (the lowest they go).
+    """
+    at = points_m[:, list(joints.ankles)]  # (k, 2, 3)
+    low = np.all(at[..., _UP] - floor_m <= STAND_FOOT_M, axis=1)
+    apart = at[:, 0] - at[:, 1]
+    apart[:, _UP] = 0.0
+    ok = low & (np.linalg.norm(apart, axis=1) <= STAND_WIDTH_M)
+    if joints.wrists:  # arms down: both wrists below the pelvis's height + a margin
+        hips = points_m[:, 0, _UP]
+        ok &= np.all(points_m[:, list(joints.wrists), _UP] <= hips[:, None] + HANDS_DOWN_M, axis=1)
+    return ok
+
+
+def standing_poses(
+    db: MotionDatabase,
+    graph: MotionGraph,
+    usable_nodes: np.ndarray,
+    joints: StanceJoints | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The standing poses a dance may close or rest on: (clip, clip time [s], node) each.
+
+    Candidates are every usable key-pose node and every clip's first frame (where the
+    shipped moves stand at home); a pose stands by :func:`stands` against the clip's floor
+    (the lowest its ankles go over the candidates, 2nd percentile). ``node`` is the node a
+    dance plays on from after a rest (the clip's first for a first frame). Without
+    recognisable feet, or where nobody in the library stands still, every usable node.
+
+    Parameters
+    ----------
+    usable_nodes : np.ndarray [shape=(N,)], bool
+        Nodes of ``graph`` a dance may play.
+    """
+    nc, t = graph.node_clip, graph.node_time_s
+    every = np.flatnonzero(usable_nodes)
+    if joints is None:
+        return nc[every], t[every], every
+    clips: list[int] = []
+    times: list[float] = []
+    nodes: list[int] = []
+    for c, clip in enumerate(db.clips):
+        idx = np.flatnonzero((nc == c) & usable_nodes)
+        if idx.size == 0:
+            continue
+        cand_t = np.concatenate([[0.0], t[idx]])
+        cand_n = np.concatenate([[idx[0]], idx])
+        pts = clip.motion.sample(cand_t).global_transforms()[1]  # (k, J, 3)
+        # the clip's floor: the lowest its ankles go over the candidates (a sample of the
+        # clip; the whole clip's transforms would double the picker's start-up)
+        floor = float(np.percentile(pts[:, list(joints.ankles), _UP], 2))
+        ok = stands(pts, joints, floor)
+        clips += [c] * int(ok.sum())
+        times += cand_t[ok].tolist()
+        nodes += cand_n[ok].tolist()
+    if not clips:
+        return nc[every], t[every], every
+    return np.asarray(clips), np.asarray(times), np.asarray(nodes, dtype=np.int64)
+
+
+def breathe(
+    root_m: np.ndarray,
+    rotations: np.ndarray,
+    since_s: np.ndarray,
+    yaw: np.ndarray,
+    chest: int | None,
+) -> None:
+    """Breathing and a weight shift, ``since_s`` into a rest, in place.
+
+    The chest bends forward by up to :data:`BREATH_DEG` every :data:`BREATH_PERIOD_S`, and
+    the root sways sideways by up to :data:`SHIFT_M` every :data:`SHIFT_PERIOD_S` (the feet
+    stay where they are). Both are ``sin^2`` of the time, so zero and still at the rest's
+    start: the blend into it is undisturbed.
+
+    Parameters
+    ----------
+    root_m : np.ndarray [shape=(T, 3)] [m]
+    rotations : np.ndarray [shape=(T, J, 4)]
+        Local rotations (x, y, z, w).
+    since_s : np.ndarray [shape=(T,)] [s]
+        Time into the rest (nothing happens where it is <= 0).
+    yaw : np.ndarray [shape=(4,)] or [shape=(T, 4)]
+        The rest's heading, whose x axis is the body's side.
+    chest : int or None
+    """
+    s = np.maximum(np.asarray(since_s, dtype=np.float64), 0.0)
+    breath = np.radians(BREATH_DEG) * np.sin(np.pi * s / BREATH_PERIOD_S) ** 2
+    if chest is not None:
+        bend = np.zeros((s.size, 4))
+        bend[:, 0] = np.sin(0.5 * breath)
+        bend[:, 3] = np.cos(0.5 * breath)
+        rotations[:, chest] = quat_mul(rotations[:, chest], bend)
+    side = quat_apply(yaw, np.array([1.0, 0.0, 0.0]))
+    root_m += (SHIFT_M * np.sin(np.pi * s / SHIFT_PERIOD_S) ** 2)[:, None] * side
+
+
+def _smootherstep(u: np.ndarray) -> np.ndarray:
+    """``6u^5 - 15u^4 + 10u^3`` on [0, 1]: first and second derivative zero at both ends."""
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * u * (u * (6.0 * u - 15.0) + 10.0)
+
+
+def close_dance(
+    motion: Motion,
+    last_beat_s: float,
+    period_s: float,
+    stance: Motion,
+    joints: StanceJoints | None,
+) -> Motion:
+    """``motion`` finishing into ``stance`` after the last beat, then holding it, breathing.
+
+    From ``last_beat_s`` the dance plays on while each joint's rotation is slerped into the
+    stance's and the root moves to the stance's height, with weight
+    ``w = smootherstep((t - last_beat_s) / blend)`` (C2 at both ends: the dance leaves its
+    move without a jerk and arrives at rest with no velocity), ``blend`` being
+    :data:`CLOSE_SHARE` of :data:`CLOSE_BEATS` beats. The stance stands where the dance
+    was at the last beat and faces as it did (its root yaw taken from the dance's); from
+    its arrival it holds, breathing (:func:`breathe`). Not in the paper (module notes).
+
+    Parameters
+    ----------
+    motion : Motion
+        The joined dance, frame ``f`` at ``f / fps`` music seconds, y up.
+    last_beat_s, period_s : float [s]
+        The music's last beat and its beat period.
+    stance : Motion
+        One frame: the closing pose (:func:`standing_poses`), same skeleton.
+    joints : StanceJoints or None
+        For the breath (None: the stance is held still).
+
+    Returns
+    -------
+    Motion
+        Same frame count; ``motion`` itself when the last beat is at or after its end.
+    """
+    t = motion.times_s
+    if motion.n_frames < 2 or last_beat_s >= t[-1] or last_beat_s < 0:
+        return motion
+    blend = CLOSE_SHARE * CLOSE_BEATS * period_s
+    k0 = int(np.searchsorted(t, last_beat_s))
+    w = _smootherstep((t[k0:] - last_beat_s) / blend)
+    rot = motion.rotations.copy()
+    root = motion.root_positions.copy()
+    # the stance placed under the dance at the last beat: its heading, its ground position
+    at = motion.sample(np.array([last_beat_s]))
+    dance_yaw = _yaw_only(at.rotations[0, 0])
+    stance_yaw = _yaw_only(stance.rotations[0, 0])
+    turn = quat_mul(dance_yaw, _conj(stance_yaw))
+    target_rot = stance.rotations[0].copy()
+    target_rot[0] = quat_mul(turn, target_rot[0])
+    target_root = at.root_positions[0].copy()
+    target_root[_UP] = stance.root_positions[0, _UP]
+    rot[k0:] = quat_slerp(rot[k0:], np.broadcast_to(target_rot, rot[k0:].shape), w[:, None])
+    root[k0:] = (1.0 - w)[:, None] * root[k0:] + w[:, None] * target_root
+    if joints is not None:
+        arrive = last_beat_s + blend
+        breathe(root[k0:], rot[k0:], t[k0:] - arrive, dance_yaw, joints.chest)
+    return motion._with(rotations=rot, root_positions=root)
+
+
+def _yaw_only(q: np.ndarray) -> np.ndarray:
+    """The rotation about the vertical of a quaternion (x, y, z, w), as a quaternion."""
+    yaw = 2.0 * np.arctan2(q[_UP], q[3])
+    out = np.zeros(4)
+    out[_UP] = np.sin(0.5 * yaw)
+    out[3] = np.cos(0.5 * yaw)
+    return out
+
+
+def _conj(q: np.ndarray) -> np.ndarray:
+    return np.array([-q[0], -q[1], -q[2], q[3]])
