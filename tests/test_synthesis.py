@@ -119,7 +119,7 @@ def test_the_dance_finishes_into_a_stance_after_the_last_beat(music, library) ->
     last, beat = ending.last_beat_s, ending.period_s
     assert last == pytest.approx(float(beats[-1])) and beat == pytest.approx(0.5, abs=0.01)
     closed = close_dance(moving, last, beat, ending.stance, ending.joints)
-    fps, t = moving.fps, moving.times_s
+    t = moving.times_s
     assert closed.n_frames == moving.n_frames
     # untouched up to the last beat
     k0 = int(np.searchsorted(t, last))
@@ -142,10 +142,26 @@ def test_the_dance_finishes_into_a_stance_after_the_last_beat(music, library) ->
     # it gets there smoothly: no faster than the dance moved just before the last beat
     blend = (t >= last) & ~after
     before = (t > last - 2.0) & (t < last)
-    assert speed[blend].max() <= 1.5 * speed0[before].max(), (speed[blend].max(), speed0[before].max())
+    assert speed[blend].max() <= 1.5 * speed0[before].max(), (
+        speed[blend].max(),
+        speed0[before].max(),
+    )
     # and it stays where the dance was (the root's ground position barely moves)
     root = closed.root_positions
     assert np.hypot(*(root[-1] - moving.root_positions[k0])[[0, 2]]) < 0.05
+
+
+def test_the_written_dance_stands_on_the_floor(dance, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """No foot under the floor in any frame, and the feet touch it (they do not hover)."""
+    from offline.metrics import foot_points
+    from offline.motion.bvh import write_bvh
+
+    path = tmp_path / "d.bvh"
+    write_bvh(dance.motion, path, on_floor=True)
+    m = read_bvh(path)
+    lowest = foot_points(m)[..., 1].reshape(-1, m.n_frames).min(axis=0)
+    assert lowest.min() >= -1e-6
+    assert np.percentile(lowest, 5) < 0.01, np.percentile(lowest, 5)
 
 
 def test_pin_puts_the_clip_where_asked(music, library) -> None:  # type: ignore[no-untyped-def]

@@ -563,8 +563,10 @@ def write_bvh(
     path : str or PathLike
         The output file; replaced only when the whole file is written.
     on_floor : bool
-        Shift the root vertically (y) so that the lowest joint or End Site *at frame 0* is
-        at y = 0; later frames move with it (a jump stays a jump).
+        Shift the root vertically (y) so that the lowest any joint or End Site goes, over
+        all frames, is at y = 0: nothing is ever under the floor, and every frame moves
+        with the same shift (a jump stays a jump). (Before, frame 0 decided; a dance that
+        opened on its toes, or a clip that crouched lower later, went through the floor.)
     precision : int in [1, 12]
         Digits after the decimal point for positions [m] and angles [degrees]; the
         default 6 is 1 um and 1e-6 degree.
@@ -598,9 +600,8 @@ def format_bvh(
             )
     local = motion.local_translations()
     if on_floor:
-        first = motion.cut(0, 1)
-        heights = [first.positions()[0, :, 1]]
-        heights += [p[:, 1] for p in first.end_site_positions().values()]
+        heights = [motion.positions()[..., 1].reshape(-1)]
+        heights += [p[:, 1] for p in motion.end_site_positions().values()]
         local[:, 0, 1] -= float(np.min(np.concatenate(heights)))
     tol = max(1e-9, 0.5 * 10.0**-precision)
     columns: dict[int, np.ndarray] = {}

@@ -22,10 +22,11 @@ import numpy as np
 from offline.errors import DanceError, MotionError
 from offline.fileio import atomic_output
 from offline.motion.body import BodyFrames, body_frames, map_skeleton
+from offline.motion.cleanup import Cleanup, clean_clip
 from offline.motion.features import FeatureParams, MotionFeatures, motion_features
 from offline.motion.skeleton import Motion, Skeleton
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: clips cleaned (offline.motion.cleanup) before analysis
 """Bumped whenever the analysis or the cache layout changes: old entries are then unused."""
 CACHE_ENV = "DANCE_CACHE_DIR"
 """Environment variable naming the cache folder (default: the XDG cache folder)."""
@@ -68,6 +69,9 @@ class ClipAnalysis:
         W(f), key-poses, I(f), intensity per key-pose interval (Eq. 3-6).
     key : str
         Cache key (content + parameters).
+    cleanup : Cleanup
+        What :func:`offline.motion.cleanup.clean_clip` changed in the file's motion
+        (``motion`` is the cleaned one: glitches repaired, feet at height 0).
     """
 
     name: str
@@ -75,6 +79,7 @@ class ClipAnalysis:
     body: BodyFrames
     features: MotionFeatures
     key: str
+    cleanup: Cleanup = field(default_factory=Cleanup)
 
     @property
     def duration_s(self) -> float:
@@ -207,6 +212,8 @@ class MotionDatabase:
                     "keyposes_per_s": round(f.keypose_rate(), 3),
                     "intensity_min": round(float(fi.min()), 3) if fi.size else None,
                     "intensity_max": round(float(fi.max()), 3) if fi.size else None,
+                    "repaired_frames": c.cleanup.repaired_frames,
+                    "floor_shift_m": round(c.cleanup.floor_shift_m, 4),
                 }
             )
         return {
@@ -336,8 +343,9 @@ def _analyse_or_load(
         motion.translations,
         name=rel,
     )
+    motion, cleanup = clean_clip(motion)
     body, feats = analyse_motion(motion, params)
-    clip = ClipAnalysis(rel, motion, body, feats, key)
+    clip = ClipAnalysis(rel, motion, body, feats, key, cleanup)
     _save_entry(entry, clip)
     return clip, False
 
@@ -352,6 +360,8 @@ def _save_entry(entry: Path, clip: ClipAnalysis) -> None:
         "end_sites": [None if e is None else list(map(float, e)) for e in sk.end_sites],
         "fps": m.fps,
         "params": f.params,
+        "repaired_frames": clip.cleanup.repaired_frames,
+        "floor_shift_m": clip.cleanup.floor_shift_m,
     }
     arrays = {
         "meta": np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
@@ -407,4 +417,5 @@ def _load_entry(entry: Path, rel: str, key: str) -> ClipAnalysis:
             fps,
             dict(meta["params"]),
         )
-    return ClipAnalysis(rel, motion, body, feats, key)
+        cleanup = Cleanup(int(meta["repaired_frames"]), float(meta["floor_shift_m"]))
+    return ClipAnalysis(rel, motion, body, feats, key, cleanup)

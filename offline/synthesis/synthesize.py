@@ -29,6 +29,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
 from offline.errors import DanceError
+from offline.motion.cleanup import lift_above_floor
 from offline.motion.database import MotionDatabase, move_name
 from offline.motion.skeleton import Motion
 from offline.music import MusicAnalysis
@@ -536,6 +537,7 @@ def synthesize(
         ending=closing(music, db, graph, chosen, slots),
     )
     motion = face_front(motion)  # towards the audience (offline.synthesis.facing)
+    motion = lift_above_floor(motion)  # no foot under the floor (clips stand at 0)
     timings["transitions"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return Dance(motion, slots, chosen, seams, result.coefficient, used, timings, bans)
