@@ -1,6 +1,6 @@
 """Dance synthesis (offline.synthesis) on the 10 annotated pieces with the CMU salsa clips.
 
-    python benchmarks/synthesis.py [--data DIR] [--repeat N] [--pieces N]
+    python benchmarks/synthesis.py [--data DIR] [--repeat N] [--pieces N] [--only-contact]
 
 (a) Quality, per piece: ours next to a baseline that joins random library pieces with the
 same transitions (no rhythm or intensity matching): beat alignment music -> motion
@@ -8,6 +8,14 @@ same transitions (no rhythm or intensity matching): beat alignment music -> moti
 baseline (check >= 1.5); key-pose hit F against the beats (+-70 ms; check >= 0.7); foot
 skating of the dance against the source clips' own (check: no worse than theirs + 0.02);
 seam jerk ratio (check <= 1.5).
+(c) Contact, seams and the ending (issue 15), per piece, read from the BVH file
+``dance synth`` writes (:func:`offline.motion.bvh.write_bvh` with ``on_floor``): frames with
+a foot more than 1 cm under the floor (check 0 %); the largest per-frame joint displacement
+within 0.25 s of a seam against the source clips' 99th percentile of the same (check <=);
+the beat alignment against the annotated beats beside the report's own (against our
+tracker's beats); after the last beat + 2 beats the fastest joint-speed frame (check: still,
+< 0.03 m/s mean over joints, breathing only) and whether the final pose stands (both ankles
+within 4 cm of the floor, no more than 45 cm apart).
 (b) Speed: 60 s of music (Vibe Ace) with the salsa library, time per stage, median of N
 (target: under 10 s in all), and how it grows with the library: 1x, 2x and 4x the clips
 (time-shifted copies), with the motion graph cached.
@@ -176,6 +184,106 @@ def hit_f_losses(dance: Dance, music: MusicAnalysis, db: MotionDatabase) -> list
     ]
 
 
+def contact(data: Path, cache: Path, n_pieces: int) -> None:
+    """(c): contact with the floor, seam jumps and the ending, on the written BVH files."""
+    from offline.metrics import foot_points, joint_speed
+    from offline.motion.body import map_skeleton
+    from offline.motion.bvh import read_bvh
+
+    db = MotionDatabase.build(data / "motion" / "cmu_salsa", cache_dir=cache, progress=False)
+    src = np.concatenate(
+        [
+            np.linalg.norm(np.diff(c.motion.positions(), axis=0), axis=-1).max(axis=1)
+            for c in db.clips
+        ]
+    )
+    p99 = float(np.percentile(src, 99))
+    rows, checks = [], {"floor": 0, "seam": 0, "still": 0, "stand": 0}
+    pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
+    tmp = Path(tempfile.mkdtemp(prefix="dance-bench-bvh-"))
+    try:
+        for path in pieces:
+            music = analyze_music(path)
+            dance = synthesize(music, db, cache_dir=str(cache))
+            ours = dance_metrics(dance, music, db)
+            bvh = tmp / f"{path.stem}.bvh"
+            write_bvh(dance.motion, bvh, on_floor=True)
+            m = read_bvh(bvh)
+            fps = m.fps
+            lowest = foot_points(m)[..., 1].reshape(-1, m.n_frames).min(axis=0)
+            under = float(np.mean(lowest < -0.01))
+            step = np.linalg.norm(np.diff(m.positions(), axis=0), axis=-1).max(axis=1)
+            t = (np.arange(step.size) + 0.5) / fps
+            seams = np.asarray(dance.seam_frames, dtype=float) / fps
+            near = np.zeros(step.size, dtype=bool)
+            for s_ in seams:
+                near |= np.abs(t - s_) <= 0.25
+            seam_max = float(step[near].max()) if near.any() else 0.0
+            truth = np.loadtxt(path.with_suffix(".beats"), comments="#", ndmin=2)[:, 0]
+            mb = metrics.motion_beats(m)
+            align_true = metrics.beat_alignment(truth[truth >= 5.0], mb)
+            last = float(music.beats_s[-1])
+            period = float(np.median(np.diff(music.beats_s)))
+            speed_ = joint_speed(m)
+            tt = np.arange(m.n_frames) / fps
+            after = tt > last + 2 * period
+            still = float(speed_[after].max()) if after.any() else float("nan")
+            pts = map_skeleton(m.skeleton).points(m)
+            ank = np.stack([pts["l_ankle"][-1], pts["r_ankle"][-1]])
+            floor = float(min(pts["l_ankle"][:, 1].min(), pts["r_ankle"][:, 1].min()))
+            gap = ank[0] - ank[1]
+            stands = bool(np.all(ank[:, 1] - floor <= 0.04) and np.hypot(gap[0], gap[2]) <= 0.45)
+            checks["floor"] += under == 0.0
+            checks["seam"] += seam_max <= p99
+            checks["still"] += bool(still < 0.03) if after.any() else True
+            checks["stand"] += stands
+            rows.append(
+                [
+                    path.stem,
+                    fmt(100 * under, ".1f"),
+                    fmt(100 * float(lowest.min()), ".1f"),
+                    fmt(100 * seam_max, ".1f"),
+                    fmt(100 * float(step.max()), ".1f"),
+                    fmt(ours["beat_alignment_music_to_motion"]),
+                    fmt(align_true),
+                    fmt(m.duration_s - last, ".1f"),
+                    fmt(still, ".3f"),
+                    "yes" if stands else "no",
+                ]
+            )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    n = len(rows)
+    print(
+        table(
+            [
+                "piece",
+                "under 1cm %",
+                "lowest cm",
+                "seam jump cm",
+                "max jump cm",
+                "align (ours)",
+                "align (annot)",
+                "tail s",
+                "still m/s",
+                "stands",
+            ],
+            rows,
+        )
+    )
+    print(
+        f"\nchecks met: no foot > 1 cm under the floor {checks['floor']}/{n}; seam jump <= the "
+        f"sources' p99 ({100 * p99:.1f} cm per frame) {checks['seam']}/{n}; still two beats after "
+        f"the last {checks['still']}/{n}; the last pose stands {checks['stand']}/{n}"
+    )
+    print(
+        "jump: the largest displacement of any joint between two frames (at seams: within 0.25 s\n"
+        "of one); align: music -> motion (sigma 50 ms, joint-speed motion beats), against our\n"
+        "tracker's beats (the report's) and against the annotated ones after 5 s; tail: music\n"
+        "after the last beat; still: the fastest frame (mean joint speed) two beats after it.\n"
+    )
+
+
 def _scaled_library(src: Path, factor: int, out: Path) -> Path:
     """``factor`` x the clips: originals and copies shifted by 0.3, 0.6 and 0.9 s.
 
@@ -244,14 +352,17 @@ def speed(data: Path, cache: Path, repeat: int) -> None:
 def main() -> int:
     p = make_parser(__doc__.splitlines()[0])
     p.add_argument("--pieces", type=int, default=10, help="how many annotated pieces (default 10)")
+    p.add_argument("--only-contact", action="store_true", help="only table (c)")
     args = p.parse_args()
     if not require_dir(args.data / "motion" / "cmu_salsa", "CMU salsa clips"):
         return 0
     print_header("Dance synthesis on music/beats with motion/cmu_salsa", repeat=args.repeat)
     cache = Path(tempfile.mkdtemp(prefix="dance-bench-cache-"))
     try:
-        quality(args.data, cache, args.pieces)
-        if args.repeat > 0:
+        if not args.only_contact:
+            quality(args.data, cache, args.pieces)
+        contact(args.data, cache, args.pieces)
+        if args.repeat > 0 and not args.only_contact:
             speed(args.data, cache, args.repeat)
     finally:
         shutil.rmtree(cache, ignore_errors=True)

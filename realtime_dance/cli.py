@@ -315,8 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="SEG=CLIP[:START_S]",
         action="append",
         default=[],
-        help="play CLIP (from START_S seconds) on music segment SEG (numbered from 0 as "
-        "dance analyze lists them); repeatable",
+        help="dance CLIP (from START_S seconds) through the whole music segment SEG, again "
+        "from the start where the segment is longer (SEG numbered from 0 as dance analyze "
+        "lists them); repeatable",
     )
     sy.add_argument("--plot", metavar="PNG", help="music and motion rhythm and intensity (Fig. 10)")
     add_library_options(sy, DEFAULT_MOTIONS)

@@ -16,6 +16,7 @@ from offline.motion.bvh import read_bvh
 from offline.motion.database import MotionDatabase, move_name
 from offline.music import analyze_signal
 from offline.signals import drum_pattern, phrase_piece
+from offline.synthesis.candidates import make_slots
 from offline.synthesis.synthesize import Pin, parse_pin, synthesize
 from tests.cli_helpers import ROOT, run_dance
 
@@ -164,6 +165,30 @@ def test_the_written_dance_stands_on_the_floor(dance, tmp_path: Path) -> None:  
     assert np.percentile(lowest, 5) < 0.01, np.percentile(lowest, 5)
 
 
+def test_a_short_pinned_clip_is_danced_again_to_the_end_of_its_segment(music, library) -> None:  # type: ignore[no-untyped-def]
+    slots = make_slots(music)
+    seg = max(
+        {s.segment for s in slots}, key=lambda g: sum(s.duration_s for s in slots if s.segment == g)
+    )
+    seg_slots = [s for s in slots if s.segment == seg]
+    span = seg_slots[-1].end_s - seg_slots[0].start_s
+    longest_slot = max(s.duration_s for s in seg_slots)
+    # a clip long enough for any one slot of the segment, too short for the segment
+    short = min(
+        (c for c in library.clips if longest_slot * 1.15 < c.duration_s < 0.8 * span),
+        key=lambda c: c.duration_s,
+    )
+    pinned = synthesize(music, library, pins=[Pin(seg, short.name, 0.0)])
+    chosen = [pinned.chosen[s.index] for s in seg_slots]
+    assert all(c.clip == library.clips.index(short) for c in chosen)
+    # it starts again from the pinned start at least once
+    restarts = [k for k, c in enumerate(chosen) if k and c.start_s == pytest.approx(0.0)]
+    assert restarts, [c.start_s for c in chosen]
+    # and the dance is still continuous there
+    steps = np.linalg.norm(np.diff(pinned.motion.root_positions, axis=0), axis=1)
+    assert steps.max() < 0.1
+
+
 def test_pin_puts_the_clip_where_asked(music, library) -> None:  # type: ignore[no-untyped-def]
     free = synthesize(music, library)
     seg = 1
@@ -174,11 +199,11 @@ def test_pin_puts_the_clip_where_asked(music, library) -> None:  # type: ignore[
         key=lambda c: c.duration_s,
     )
     pinned = synthesize(music, library, pins=[Pin(seg, target.name)])
-    # the pinned clip opens the segment, played on for as many slots as it lasts
-    assert library.clips[pinned.chosen[first.index].clip].name == target.name
+    # the pinned clip dances the whole segment, played on from slot to slot
     seg_slots = [s for s in pinned.slots if s.segment == seg]
-    covered = [library.clips[pinned.chosen[s.index].clip].name == target.name for s in seg_slots]
-    assert covered[0] and covered == sorted(covered, reverse=True)
+    assert all(pinned.chosen[s.index].clip == library.clips.index(target) for s in seg_slots)
+    starts = [pinned.chosen[s.index].start_s for s in seg_slots]
+    assert starts == sorted(starts)
     # with a start time, it starts there
     at = synthesize(music, library, pins=[Pin(seg, target.name, 1.0)])
     assert at.chosen[first.index].start_s == pytest.approx(1.0)

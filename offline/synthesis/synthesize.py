@@ -217,6 +217,15 @@ def _edges(
     return edges
 
 
+def _pinned_edges(edges: list[np.ndarray], fixed: set[int]) -> list[np.ndarray]:
+    """``edges`` with every seam between two pinned slots allowed: the animator asked for
+    that clip there, and a pin that repeats its clip must be able to start it again."""
+    for j, ok in enumerate(edges):
+        if j in fixed and j + 1 in fixed:
+            ok[:] = True
+    return edges
+
+
 class _HeadingRates:
     """Heading turn rates of library clips at given times [degrees/s], memoised
     (:func:`offline.synthesis.facing.heading_rates_deg_s`)."""
@@ -478,19 +487,23 @@ def synthesize(
     fixed: set[int] = set()  # slots a pin filled: the animator's choice is not varied
     for seg, (clip_idx, start) in pinned.items():
         seg_slots = [s for s in slots if s.segment == seg]
-        # the pinned clip plays from the segment's start for as many of its slots as it
-        # lasts; the rest of the segment is chosen freely
-        for k in range(len(seg_slots), 0, -1):
-            try:
-                pinned_here = pinned_candidates(seg_slots[:k], db.clips, clip_idx, start)
-            except DanceError:
-                if k == 1:
-                    raise
-                continue
+        # the pinned clip dances the whole segment: played on for as many slots as it
+        # lasts, then again from the same start, and so on (the seams between the passes
+        # are the pin's own, always allowed: _pinned_edges)
+        rest = seg_slots
+        while rest:
+            for k in range(len(rest), 0, -1):
+                try:
+                    pinned_here = pinned_candidates(rest[:k], db.clips, clip_idx, start)
+                except DanceError:
+                    if k == 1:
+                        raise
+                    continue
+                break
             for c in pinned_here:
                 cands[c.slot] = [c]
                 fixed.add(c.slot)
-            break
+            rest = rest[len(pinned_here) :]
     for slot in slots:
         if not cands[slot.index]:
             cands[slot.index] = find_candidates(slot, db.clips, allowed=same_rate)
@@ -514,14 +527,16 @@ def synthesize(
     result = None
     used = RELAX_STEPS[0]
     for pose_min, move_min in RELAX_STEPS:
-        edges = _edges(cands, slots, graph, pose_min, move_min, rate)
+        edges = _pinned_edges(_edges(cands, slots, graph, pose_min, move_min, rate), fixed)
         result = best_sequence(slot_music, motion_int, edges)
         used = (pose_min, move_min)
         if result is not None:
             break
     assert result is not None  # the last step allows every edge
     steps = RELAX_STEPS[RELAX_STEPS.index(used) + 1 :]
-    looser = [_edges(cands, slots, graph, pose, move, rate) for pose, move in steps]
+    looser = [
+        _pinned_edges(_edges(cands, slots, graph, pose, move, rate), fixed) for pose, move in steps
+    ]
     result, bans = _vary(result, cands, slots, db, edges, slot_music, motion_int, fixed, looser)
     chosen = [cands[j][k] for j, k in enumerate(result.choice)]
     timings["intensity"] = time.perf_counter() - t
