@@ -106,6 +106,10 @@ class MusicAnalysis:
                 }
                 for s in self.segments
             ],
+            "sections": [
+                {"start_s": round(a, 4), "end_s": round(b, 4), "label": lab}
+                for a, b, lab in self.structure.sections
+            ],
             "repeated_phrases": [
                 {
                     "start_s": round(float(bounds[p.start]), 4),

@@ -36,6 +36,12 @@ MIN_SEGMENT_UNITS: int = 8
 """Shortest music segment [units, beats]; boundaries closer than this are merged."""
 MAX_SEGMENT_UNITS: int = 16
 """Longest music segment [units, beats]: four bars of 4/4; longer ones are halved."""
+MIN_SECTION_UNITS: int = 16
+"""Shortest section, the phrase a listener hears [units, beats]: four bars; cuts closer
+than this to a better-supported one are dropped."""
+MAX_SECTION_UNITS: int = 32
+"""Longest section [units, beats]: eight bars, the phrase of most popular music; a
+repeated unit of sixteen bars is read as two phrases (halved on its middle bar line)."""
 LINE_DISTANCE: float = 0.4
 """A line is where the eroded distance stays below this fraction of the median distance."""
 SIMILARITY_OFFSET: float = 0.05
@@ -286,12 +292,15 @@ def _cut_points(
     for c in sorted(votes, key=lambda c: (-votes[c], c)):
         if all(abs(c - k) >= min_segment for k in kept):
             kept.append(c)
-    kept.sort()
-    # halve: a segment longer than max_segment (with a quarter's slack for a line that
-    # ends a beat late) is split in the middle, on a bar line (a multiple of 4 units
-    # from its start) where it can be; phrases come in halves.
-    out = [0]
-    for a, b in itertools.pairwise(kept):
+    return _halve(sorted(kept), max_segment=max_segment)
+
+
+def _halve(cuts: list[int], *, max_segment: int) -> list[int]:
+    """``cuts`` [units] with every gap longer than ``max_segment`` (with a quarter's slack
+    for a line that ends a beat late) split in the middle, on a bar line (a multiple of 4
+    units from its start) where it can be, recursively: phrases come in halves."""
+    out = [cuts[0]]
+    for a, b in itertools.pairwise(cuts):
         stack = [(a, b)]
         ends: list[int] = []
         while stack:
@@ -338,6 +347,12 @@ def segments_from_phrases(
     """
     cuts = _cut_points(phrases, n_units, min_segment=min_segment, max_segment=max_segment)
     segments = [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
+    return segments, _labels(segments, mask)
+
+
+def _labels(segments: list[tuple[int, int]], mask: np.ndarray) -> list[str]:
+    """One label per segment: alike where the line mask says one repeats the other
+    (:func:`segments_from_phrases`), letters in order of first appearance."""
     parent = list(range(len(segments)))
 
     def find(i: int) -> int:
@@ -369,7 +384,51 @@ def segments_from_phrases(
         if root not in names:
             names[root] = _label_name(len(names))
         labels.append(names[root])
-    return segments, labels
+    return labels
+
+
+def _redundant(p: Phrase, phrases: list[Phrase], *, slack: int) -> bool:
+    """Whether a longer phrase holds ``p``'s span and repeats it at a lag within ``slack``:
+    then ``p`` is a melodic echo inside the longer repeat (a sequence played a few beats
+    off), not a phrase of its own."""
+    return any(
+        q.length > p.length
+        and q.start - 2 <= p.start
+        and p.stop <= q.stop + 2
+        and abs(q.lag - p.lag) < slack
+        for q in phrases
+    )
+
+
+def sections_from_phrases(
+    phrases: list[Phrase],
+    mask: np.ndarray,
+    n_units: int,
+    *,
+    min_section: int = MIN_SECTION_UNITS,
+    max_section: int = MAX_SECTION_UNITS,
+    min_phrase: int = MIN_PHRASE_UNITS,
+) -> tuple[list[tuple[int, int]], list[str]]:
+    """The phrases a listener hears: sections cut where repeats start and end, labelled.
+
+    As :func:`segments_from_phrases`, but on the music's own scale: phrases that are
+    echoes inside a longer repeat (:func:`_redundant`) cast no cut, cuts are at least
+    ``min_section`` apart (four bars), and only a section longer than ``max_section``
+    (eight bars) is halved on a bar line. Measured on :func:`offline.signals.phrase_piece`
+    pieces of 8-bar phrases (A B A B, A B A A, A B C A B, A A B A, A B A C A B at 96, 120
+    and 140 BPM): boundary F (1 s) 0.39 -> 1.00 against the four-bar segments, pairwise
+    label F 0.60 -> 0.99. A piece of four-bar phrases reads as phrases of eight (A B as
+    one): repetition alone cannot tell A B A B from an eight-bar phrase played twice.
+
+    Returns
+    -------
+    sections : list of (start, stop) [units]
+    labels : list of str
+    """
+    kept = [p for p in phrases if not _redundant(p, phrases, slack=min_phrase)]
+    cuts = _cut_points(kept, n_units, min_segment=min_section, max_segment=max_section)
+    sections = [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
+    return sections, _labels(sections, mask)
 
 
 def sync_features(X: np.ndarray, boundaries: np.ndarray) -> np.ndarray:
@@ -409,7 +468,11 @@ class Structure:
     phrases : list of Phrase
         Repeated phrases, in units.
     segments : list of (start_s, end_s, label)
-        Music segments covering the whole piece.
+        Music segments covering the whole piece: what the dance is cut into (at most four
+        bars, nested in the sections).
+    sections : list of (start_s, end_s, label)
+        The phrases a listener hears (:func:`sections_from_phrases`: up to eight bars,
+        A B A B), covering the whole piece; a label that comes back is a repeated section.
     """
 
     unit_bounds_s: np.ndarray
@@ -420,6 +483,7 @@ class Structure:
     line_mask: np.ndarray
     phrases: list[Phrase] = field(default_factory=list)
     segments: list[tuple[float, float, str]] = field(default_factory=list)
+    sections: list[tuple[float, float, str]] = field(default_factory=list)
 
 
 def unit_boundaries(
@@ -494,15 +558,28 @@ def analyze_structure(
     T = time_lag(S)
     T_clean = clean_time_lag(T, min_phrase=min_phrase)
     phrases, mask = repeated_phrases(T_clean, min_phrase=min_phrase)
-    seg_units, labels = segments_from_phrases(
-        phrases, mask, F.shape[0], min_segment=min_segment, max_segment=max_segment
-    )
+    n = F.shape[0]
+    sec_units, sec_labels = sections_from_phrases(phrases, mask, n, min_phrase=min_phrase)
+    if n >= 2 * min_segment:
+        # the segments the dance is cut into nest in the sections: each halved to 4 bars
+        cuts = _halve([0, *(b for _, b in sec_units)], max_segment=max_segment)
+        seg_units = [(a, b) for a, b in itertools.pairwise(cuts) if b > a]
+        labels = _labels(seg_units, mask)
+    else:
+        seg_units, labels = segments_from_phrases(
+            phrases, mask, n, min_segment=min_segment, max_segment=max_segment
+        )
     bounds_s = bounds / fps
     bounds_s[-1] = duration_s
-    segments = [
-        (float(bounds_s[a]), float(bounds_s[b]), lab)
-        for (a, b), lab in zip(seg_units, labels, strict=True)
-    ]
+
+    def in_seconds(units: list[tuple[int, int]], labs: list[str]) -> list[tuple[float, float, str]]:
+        return [
+            (float(bounds_s[a]), float(bounds_s[b]), lab)
+            for (a, b), lab in zip(units, labs, strict=True)
+        ]
+
+    segments = in_seconds(seg_units, labels)
+    sections = in_seconds(sec_units, sec_labels)
     return Structure(
         unit_bounds_s=bounds_s,
         distance=D,
@@ -512,4 +589,5 @@ def analyze_structure(
         line_mask=mask,
         phrases=phrases,
         segments=segments,
+        sections=sections,
     )

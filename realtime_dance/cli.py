@@ -37,7 +37,9 @@ def _format_summary(analysis: MusicAnalysis) -> str:
     lines = [
         f"{name}: {analysis.duration_s:.1f} s, tempo {analysis.tempo_bpm:.1f} BPM, "
         f"{beats.size} beats" + (f" ({beats[0]:.2f} s to {beats[-1]:.2f} s)" if beats.size else ""),
-        f"structure: {' '.join(s.label for s in analysis.segments)}",
+        f"sections (the phrases you hear): "
+        f"{' '.join(lab for *_, lab in analysis.structure.sections)}",
+        f"segments (what the dance is cut into): {' '.join(s.label for s in analysis.segments)}",
         "segments:",
     ]
     for s in analysis.segments:
@@ -266,7 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--json",
         metavar="OUT",
-        help="write tempo_bpm, beats_s, segments (start_s, end_s, label, intensity) ... "
+        help="write tempo_bpm, beats_s, segments (start_s, end_s, label, intensity), sections ... "
         "as JSON to OUT ('-' for standard output, instead of the summary)",
     )
     p.add_argument(

@@ -114,3 +114,27 @@ def test_segments_cover_the_piece_without_gaps() -> None:
     assert segs[-1].end_s == pytest.approx(analysis.duration_s)
     for a, b in itertools.pairwise(segs):
         assert a.end_s == b.start_s and a.duration_s > 0
+
+
+@pytest.mark.parametrize(
+    ("form", "bpm"), [("ABAB", 96), ("ABAA", 120), ("ABCAB", 140), ("AABA", 110)]
+)
+def test_sections_are_the_phrases_a_listener_hears(form: str, bpm: float) -> None:
+    """Eight-bar phrases come out as sections, labelled as they repeat; the dance's
+    segments are their halves and quarters."""
+    import mir_eval
+
+    rng = np.random.default_rng([11, bpm])
+    y, _, bounds, labels = phrase_piece(form, bpm=bpm, bars_per_phrase=8, sr=SR, rng=rng)
+    st = analyze_signal(y, sr=SR, source=form).structure
+    ref = np.c_[bounds[:-1], bounds[1:]]
+    est = np.array([[a, b] for a, b, _ in st.sections])
+    est[-1, 1] = ref[-1, 1]
+    f_bound = mir_eval.segment.detection(ref, est, window=1.0, trim=True)[2]
+    f_pair = mir_eval.segment.pairwise(ref, labels, est, [lab for *_, lab in st.sections])[2]
+    assert f_bound >= 0.9 and f_pair >= 0.9, (f_bound, f_pair, st.sections)
+    # the four-bar segments the dance is cut into nest in the sections
+    cuts = {round(a, 6) for a, _, _ in st.segments}
+    assert {round(a, 6) for a, _, _ in st.sections} <= cuts
+    seg = np.array([b - a for a, b, _ in st.segments[:-1]])
+    assert np.all(seg <= 20 * 60.0 / bpm + 1e-6)
