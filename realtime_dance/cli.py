@@ -195,7 +195,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
     if not db.clips:
         _print_skipped(db)
         raise _no_clips(db.folder)
-    dance = synthesize(music, db, pins=pins, cache_dir=args.cache)
+    dance = synthesize(music, db, pins=pins, cache_dir=args.cache, repeat=args.repeat)
     report = dance_report(dance, music, db)
     write_bvh(dance.motion, args.output, on_floor=True)
     if args.report:
@@ -320,6 +320,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="dance CLIP (from START_S seconds) through the whole music segment SEG, again "
         "from the start where the segment is longer (SEG numbered from 0 as dance analyze "
         "lists them); repeatable",
+    )
+    sy.add_argument(
+        "--repeat",
+        choices=("same", "mirror", "free"),
+        default="same",
+        help="what a section dances when the music repeats it: the same pieces as the first "
+        "time (default), the same mirrored left for right, or a fresh match",
     )
     sy.add_argument("--plot", metavar="PNG", help="music and motion rhythm and intensity (Fig. 10)")
     add_library_options(sy, DEFAULT_MOTIONS)

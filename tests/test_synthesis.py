@@ -423,3 +423,58 @@ def test_every_slot_offers_several_moves(music, library) -> None:  # type: ignor
         assert len(found) <= KEEP_PER_SLOT + MIN_MOVES
         # the best-scoring candidate is always among them
         assert max(c.score for c in found) == pytest.approx(found[0].score)
+
+
+@pytest.fixture(scope="module")
+def abab():  # type: ignore[no-untyped-def]
+    """Four 8-bar phrases at 120 BPM, A B A B (16 s each)."""
+    rng = np.random.default_rng(5)
+    y, _, _, _ = phrase_piece("ABAB", bpm=120.0, bars_per_phrase=8, sr=SR, rng=rng)
+    return analyze_signal(y, sr=SR, source="abab")
+
+
+def _slots_of(dance, a_s: float, b_s: float) -> list[int]:  # type: ignore[no-untyped-def]
+    return [s.index for s in dance.slots if a_s <= 0.5 * (s.start_s + s.end_s) < b_s]
+
+
+def test_a_repeated_section_dances_the_same_pieces(abab, library) -> None:  # type: ignore[no-untyped-def]
+    from offline.motion.body import map_skeleton
+
+    assert [lab for *_, lab in abab.structure.sections] == ["A", "B", "A", "B"]
+    (a0, a1, _), _, (c0, c1, _), _ = abab.structure.sections
+    same = synthesize(abab, library, repeat="same")
+    first, again = _slots_of(same, a0, a1), _slots_of(same, c0, c1)
+    assert len(first) == len(again) >= 2
+    for i, j in zip(first, again, strict=True):
+        p, q = same.chosen[i], same.chosen[j]
+        assert (p.clip, p.start_s, p.stretch, p.half_time) == (
+            q.clip,
+            q.start_s,
+            q.stretch,
+            q.half_time,
+        )
+        assert not q.mirrored
+    # so the body does the same there (its own pose: the hands against the pelvis), away
+    # from the seams into and out of the section
+    pts = map_skeleton(same.motion.skeleton).points(same.motion)
+    hand = pts["r_wrist"] - pts["pelvis"]
+    fps = same.motion.fps
+    lag = round((c0 - a0) * fps)
+    inner = np.arange(round((a0 + 1.0) * fps), round((a1 - 1.0) * fps))
+    assert np.median(np.linalg.norm(hand[inner + lag] - hand[inner], axis=1)) < 0.03
+    # mirrored: the same pieces, left for right
+    mirror = synthesize(abab, library, repeat="mirror")
+    assert all(mirror.chosen[j].mirrored for j in again)
+    assert [mirror.chosen[j].clip for j in again] == [mirror.chosen[i].clip for i in first]
+    mp = map_skeleton(mirror.motion.skeleton).points(mirror.motion)
+    up_r = (mp["r_wrist"] - mp["pelvis"])[inner, 1]
+    up_l_again = (mp["l_wrist"] - mp["pelvis"])[inner + lag, 1]
+    assert np.median(np.abs(up_l_again - up_r)) < 0.03  # the left hand rises where the right did
+    # free: matched afresh (the paper's way)
+    free = synthesize(abab, library, repeat="free")
+    assert not any(c.mirrored for c in free.chosen)
+
+
+def test_repeat_must_be_known(abab, library) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(DanceError, match="repeat='twice'"):
+        synthesize(abab, library, repeat="twice")

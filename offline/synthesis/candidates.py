@@ -109,6 +109,9 @@ class Candidate:
         Mean instant intensity (Eq. 5) over the clip span, times ``s``: with ``s`` clip
         seconds per music second the clip plays ``s`` times as fast, and its joints turn
         ``s`` times as many radians per (music) second.
+    mirrored : bool
+        The piece is danced mirrored, left for right (a repeated section with
+        ``--repeat mirror``; :func:`offline.motion.mirror.mirror_motion`).
     """
 
     slot: int
@@ -119,6 +122,7 @@ class Candidate:
     score: float
     intensity: float
     phase: int = 0
+    mirrored: bool = False
 
     def targets(self, slot: Slot) -> np.ndarray:
         """The music beats [s] this candidate puts key-poses on."""
@@ -216,7 +220,9 @@ def rhythm_scores(
     return 2.0 * hits / (beats_rel_s.size + n_keys)
 
 
-def _span_intensity(clip: ClipAnalysis, start_s: float, stretch: float, span_s: float) -> float:
+def span_intensity(clip: ClipAnalysis, start_s: float, stretch: float, span_s: float) -> float:
+    """The :attr:`Candidate.intensity` of ``clip`` from ``start_s`` at ``stretch`` over
+    ``span_s`` music seconds [rad / s]."""
     f = clip.features
     fps = clip.motion.fps
     a = int(np.floor(start_s * fps))
@@ -322,7 +328,7 @@ def find_candidates(
             c.stretch,
             c.half_time,
             c.score,
-            _span_intensity(clips[c.clip], c.start_s, c.stretch, slot.duration_s),
+            span_intensity(clips[c.clip], c.start_s, c.stretch, slot.duration_s),
             c.phase,
         )
         for c in chosen
@@ -389,7 +395,7 @@ def pinned_candidates(
                 s,
                 False,
                 sc,
-                _span_intensity(clip, start, s, sl.duration_s),
+                span_intensity(clip, start, s, sl.duration_s),
             )
         )
     return out

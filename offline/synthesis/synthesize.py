@@ -15,6 +15,15 @@
 When no connectable sequence exists (pins can cause it), the connectivity thresholds are
 relaxed step by step and the search is run again, as the paper's "re-evaluates the motion
 and music features under this constraint"; the report says how far they were relaxed.
+
+Repeated music, repeated dance (not in the paper, whose segments are matched one by one):
+when a section of the music comes back (the same label in
+:attr:`offline.structure.Structure.sections`, the phrases a listener hears), its slots get
+the pieces the section's first occurrence danced, fixed like pins, and the rest is solved
+again around them (``repeat="same"``, the default, as choreographers repeat a phrase's
+steps: ChoreoMaster's structure consistency); ``"mirror"`` dances them mirrored left for
+right (:func:`offline.motion.mirror.mirror_motion`); ``"free"`` matches every section
+afresh (the paper's way).
 """
 
 from __future__ import annotations
@@ -23,7 +32,7 @@ import re
 import time
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
@@ -31,16 +40,20 @@ from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 from offline.errors import DanceError
 from offline.motion.cleanup import lift_above_floor
 from offline.motion.database import MotionDatabase, move_name
+from offline.motion.mirror import mirror_motion
 from offline.motion.skeleton import Motion
 from offline.music import MusicAnalysis
 from offline.synthesis import graph as graph_mod
 from offline.synthesis.candidates import (
+    HALF_TIME_WEIGHT,
     TOLERANCE_S,
     Candidate,
     Slot,
     find_candidates,
     make_slots,
     pinned_candidates,
+    rhythm_scores,
+    span_intensity,
 )
 from offline.synthesis.ending import StanceJoints, close_dance, standing_poses
 from offline.synthesis.facing import SPIN_MATCH_DEG_S, face_front, heading_rates_deg_s
@@ -215,6 +228,75 @@ def _edges(
                     ok[ia, ib] = True
         edges.append(ok)
     return edges
+
+
+REPEAT_MODES: tuple[str, ...] = ("same", "mirror", "free")
+"""What a repeated section dances (:func:`synthesize`'s ``repeat``)."""
+
+
+def _section_copies(music: MusicAnalysis, slots: Sequence[Slot]) -> dict[int, int]:
+    """Slot -> slot it repeats: each slot of a section whose label came before, to the slot
+    at the same place in that label's first section (sections of the same slot count only,
+    their slots within a tenth of each other's length)."""
+    sections = music.structure.sections
+    if not sections:
+        return {}
+    starts = np.array([a for a, _, _ in sections])
+    per: list[list[int]] = [[] for _ in sections]
+    for sl in slots:
+        mid = 0.5 * (sl.start_s + sl.end_s)
+        per[max(0, int(np.searchsorted(starts, mid, side="right")) - 1)].append(sl.index)
+    first: dict[str, int] = {}
+    out: dict[int, int] = {}
+    for i, (_, _, label) in enumerate(sections):
+        if label not in first:
+            first[label] = i
+            continue
+        orig, copy = per[first[label]], per[i]
+        if len(orig) != len(copy) or not copy:
+            continue
+        a = np.array([slots[j].duration_s for j in orig])
+        b = np.array([slots[j].duration_s for j in copy])
+        if np.all(np.abs(a - b) <= 0.1 * np.maximum(a, b)):
+            out.update(zip(copy, orig, strict=True))
+    return out
+
+
+def _mirrorable(db: MotionDatabase) -> bool:
+    """Whether the library's rig can be mirrored (hips apart at rest, left/right names)."""
+    from offline.motion.mirror import mirror_normal, twins
+
+    sk = db.clips[0].motion.skeleton
+    try:
+        mirror_normal(sk)
+    except (DanceError, KeyError):
+        return False
+    return bool(np.any(twins(sk) != np.arange(sk.n_joints)))
+
+
+def _copy_candidate(
+    orig: Candidate, slot: Slot, db: MotionDatabase, *, mirror: bool
+) -> Candidate | None:
+    """``orig``'s piece on another slot: the same clip from the same time at the same
+    stretch and beat level, scored on this slot's beats; None if it does not fit the clip."""
+    clip = db.clips[orig.clip]
+    if orig.start_s + orig.stretch * slot.duration_s > clip.duration_s + 1e-9:
+        return None
+    rel = slot.beats_s - slot.start_s
+    target = rel[orig.phase :: 2] if orig.half_time else rel
+    keys = clip.features.keyposes_s
+    score = 0.0
+    if target.size:
+        score = float(
+            rhythm_scores(np.array([orig.start_s]), orig.stretch, target, keys, slot.duration_s)[0]
+        )
+    return replace(
+        orig,
+        slot=slot.index,
+        score=score * (HALF_TIME_WEIGHT if orig.half_time else 1.0),
+        intensity=span_intensity(clip, orig.start_s, orig.stretch, slot.duration_s),
+        mirrored=orig.mirrored != mirror,
+    )
 
 
 def _pinned_edges(edges: list[np.ndarray], fixed: set[int]) -> list[np.ndarray]:
@@ -459,8 +541,20 @@ def synthesize(
     pins: Sequence[Pin] = (),
     cache_dir: str | None = None,
     blend_s: float = 0.25,
+    repeat: str = "same",
 ) -> Dance:
     """Make a dance for ``music`` from the clips of ``db`` (§6-7).
+
+    Parameters
+    ----------
+    pins : sequence of Pin
+        Clips the animator asked for on given segments (``--pin``).
+    cache_dir : str, optional
+        Where the motion graph is cached.
+    blend_s : float [s]
+        Transition length of §6.4.
+    repeat : {'same', 'mirror', 'free'}
+        What a repeated section dances (module notes).
 
     Raises
     ------
@@ -478,6 +572,8 @@ def synthesize(
             f"({music.duration_s:.1f} s, {music.beats_s.size} beats; a dance needs at least "
             f"{MIN_MUSIC_S:g} s and {MIN_BEATS} beats)"
         )
+    if repeat not in REPEAT_MODES:
+        raise DanceError(f"repeat={repeat!r}: choose one of {', '.join(REPEAT_MODES)}")
     pinned = _resolve_pins(pins, music, db)
     fps = library_fps(db)
     same_rate = [i for i, c in enumerate(db.clips) if abs(c.motion.fps - fps) < 1e-6]
@@ -522,23 +618,45 @@ def synthesize(
     t = time.perf_counter()
     seg_intensity = music_histogram(np.array([s.intensity for s in music.segments]))
     slot_music = np.array([seg_intensity[s.segment] for s in slots])
-    motion_int = [np.array([c.intensity for c in cl]) for cl in cands]
     rate = _HeadingRates(db)
-    result = None
-    used = RELAX_STEPS[0]
-    for pose_min, move_min in RELAX_STEPS:
-        edges = _pinned_edges(_edges(cands, slots, graph, pose_min, move_min, rate), fixed)
-        result = best_sequence(slot_music, motion_int, edges)
-        used = (pose_min, move_min)
-        if result is not None:
-            break
-    assert result is not None  # the last step allows every edge
-    steps = RELAX_STEPS[RELAX_STEPS.index(used) + 1 :]
-    looser = [
-        _pinned_edges(_edges(cands, slots, graph, pose, move, rate), fixed) for pose, move in steps
-    ]
-    result, bans = _vary(result, cands, slots, db, edges, slot_music, motion_int, fixed, looser)
-    chosen = [cands[j][k] for j, k in enumerate(result.choice)]
+
+    def solve() -> tuple[MatchResult, tuple[float, float], int, list[Candidate]]:
+        """Eq. 25 over the candidates (relaxing connectivity where it must), then variety."""
+        motion_int = [np.array([c.intensity for c in cl]) for cl in cands]
+        result = None
+        used = RELAX_STEPS[0]
+        for pose_min, move_min in RELAX_STEPS:
+            edges = _pinned_edges(_edges(cands, slots, graph, pose_min, move_min, rate), fixed)
+            result = best_sequence(slot_music, motion_int, edges)
+            used = (pose_min, move_min)
+            if result is not None:
+                break
+        assert result is not None  # the last step allows every edge
+        steps = RELAX_STEPS[RELAX_STEPS.index(used) + 1 :]
+        looser = [
+            _pinned_edges(_edges(cands, slots, graph, pose, move, rate), fixed)
+            for pose, move in steps
+        ]
+        result, bans = _vary(result, cands, slots, db, edges, slot_music, motion_int, fixed, looser)
+        return result, used, bans, [cands[j][k] for j, k in enumerate(result.choice)]
+
+    result, used, bans, chosen = solve()
+    if repeat != "free":
+        # a section that comes back dances what it danced the first time (module notes)
+        mirror = repeat == "mirror" and _mirrorable(db)
+        copied = 0
+        for k, orig in _section_copies(music, slots).items():
+            if k in fixed:
+                continue
+            again = _copy_candidate(chosen[orig], slots[k], db, mirror=mirror)
+            if again is not None:
+                # the first occurrence keeps what it danced, its repeat follows it
+                cands[orig] = [chosen[orig]]
+                cands[k] = [again]
+                fixed.update((orig, k))
+                copied += 1
+        if copied:
+            result, used, bans, chosen = solve()
     timings["intensity"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -581,6 +699,7 @@ def render(
     n = round(duration_s * fps) + 1
     times = np.arange(n) / fps
     pieces = []
+    mirrored: dict[int, Motion] = {}  # clip -> its mirror image, made once
     for k, (cand, slot) in enumerate(zip(chosen, slots, strict=True)):
         last = k == len(slots) - 1
         mask = (times >= slot.start_s - 1e-9) & ((times < slot.end_s - 1e-9) | last)
@@ -590,7 +709,12 @@ def render(
         keys = clip.features.keyposes_s if snap else np.zeros(0)
         tau = time_map(cand, slot, keys, times[mask], tolerance_s=SNAP_TOLERANCE_S)
         tau = np.clip(tau, 0.0, clip.duration_s)
-        piece = clip.motion.sample(tau)
+        source = clip.motion
+        if cand.mirrored:
+            if cand.clip not in mirrored:
+                mirrored[cand.clip] = mirror_motion(clip.motion)
+            source = mirrored[cand.clip]
+        piece = source.sample(tau)
         pieces.append(
             Motion(
                 piece.skeleton,
