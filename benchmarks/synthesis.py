@@ -14,8 +14,8 @@ a foot more than 1 cm under the floor (check 0 %); the largest per-frame joint d
 within 0.25 s of a seam against the source clips' 99th percentile of the same (check <=);
 the beat alignment against the annotated beats beside the report's own (against our
 tracker's beats); after the last beat + 2 beats the fastest joint-speed frame (check: still,
-< 0.03 m/s mean over joints, breathing only) and whether the final pose stands (both ankles
-within 4 cm of the floor, no more than 45 cm apart).
+< 0.03 m/s mean over joints, breathing only) and whether the final pose stands (both feet
+down: each foot's lowest point within 4 cm of the floor; the ankles no more than 45 cm apart).
 (b) Speed: 60 s of music (Vibe Ace) with the salsa library, time per stage, median of N
 (target: under 10 s in all), and how it grows with the library: 1x, 2x and 4x the clips
 (time-shifted copies), with the motion graph cached.
@@ -197,8 +197,8 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
             for c in db.clips
         ]
     )
-    p99 = float(np.percentile(src, 99))
-    rows, checks = [], {"floor": 0, "seam": 0, "still": 0, "stand": 0}
+    p99, src_max = float(np.percentile(src, 99)), float(src.max())
+    rows, checks = [], {"floor": 0, "seam": 0, "seam99": 0, "still": 0, "stand": 0}
     pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     tmp = Path(tempfile.mkdtemp(prefix="dance-bench-bvh-"))
     try:
@@ -219,6 +219,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
             for s_ in seams:
                 near |= np.abs(t - s_) <= 0.25
             seam_max = float(step[near].max()) if near.any() else 0.0
+            seam_p99 = float(np.percentile(step[near], 99)) if near.any() else 0.0
             truth = np.loadtxt(path.with_suffix(".beats"), comments="#", ndmin=2)[:, 0]
             mb = metrics.motion_beats(m)
             align_true = metrics.beat_alignment(truth[truth >= 5.0], mb)
@@ -229,12 +230,12 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
             after = tt > last + 2 * period
             still = float(speed_[after].max()) if after.any() else float("nan")
             pts = map_skeleton(m.skeleton).points(m)
-            ank = np.stack([pts["l_ankle"][-1], pts["r_ankle"][-1]])
-            floor = float(min(pts["l_ankle"][:, 1].min(), pts["r_ankle"][:, 1].min()))
-            gap = ank[0] - ank[1]
-            stands = bool(np.all(ank[:, 1] - floor <= 0.04) and np.hypot(gap[0], gap[2]) <= 0.45)
+            feet_low = foot_points(m)[..., 1][:, :, -1].min(axis=1)  # each foot, last frame
+            gap = pts["l_ankle"][-1] - pts["r_ankle"][-1]
+            stands = bool(np.all(feet_low <= 0.04) and np.hypot(gap[0], gap[2]) <= 0.45)
             checks["floor"] += under == 0.0
             checks["seam"] += seam_max <= p99
+            checks["seam99"] += seam_p99 <= p99
             checks["still"] += bool(still < 0.03) if after.any() else True
             checks["stand"] += stands
             rows.append(
@@ -243,6 +244,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                     fmt(100 * under, ".1f"),
                     fmt(100 * float(lowest.min()), ".1f"),
                     fmt(100 * seam_max, ".1f"),
+                    fmt(100 * seam_p99, ".1f"),
                     fmt(100 * float(step.max()), ".1f"),
                     fmt(ours["beat_alignment_music_to_motion"]),
                     fmt(align_true),
@@ -261,6 +263,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                 "under 1cm %",
                 "lowest cm",
                 "seam jump cm",
+                "seam p99 cm",
                 "max jump cm",
                 "align (ours)",
                 "align (annot)",
@@ -273,8 +276,9 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
     )
     print(
         f"\nchecks met: no foot > 1 cm under the floor {checks['floor']}/{n}; seam jump <= the "
-        f"sources' p99 ({100 * p99:.1f} cm per frame) {checks['seam']}/{n}; still two beats after "
-        f"the last {checks['still']}/{n}; the last pose stands {checks['stand']}/{n}"
+        f"sources' p99 ({100 * p99:.1f} cm per frame; their largest {100 * src_max:.1f}) "
+        f"{checks['seam']}/{n}, the seams' own p99 <= it {checks['seam99']}/{n}; still two "
+        f"beats after the last {checks['still']}/{n}; the last pose stands {checks['stand']}/{n}"
     )
     print(
         "jump: the largest displacement of any joint between two frames (at seams: within 0.25 s\n"

@@ -406,15 +406,9 @@ class Picker:
                 inten[pos + k - 1] = inten[pos + k - 2] if k > 1 else 0.0
             pos += k
         self._intensity = inten
-        from offline.metrics import foot_skating_ratio
 
-        skate = []
-        for c in db.clips:
-            try:
-                skate.append(foot_skating_ratio(c.motion) if c.motion.n_frames > 2 else 0.0)
-            except DanceError:  # a skeleton without recognisable feet
-                skate.append(0.0)
-        self._skate = SKATE_WEIGHT * np.asarray(skate)
+        # measured once when the library analysed the clip (ClipAnalysis.foot_skating)
+        self._skate = SKATE_WEIGHT * np.array([c.foot_skating for c in db.clips])
         from offline.metrics import motion_beats
 
         hidden = []

@@ -600,8 +600,9 @@ def format_bvh(
             )
     local = motion.local_translations()
     if on_floor:
-        heights = [motion.positions()[..., 1].reshape(-1)]
-        heights += [p[:, 1] for p in motion.end_site_positions().values()]
+        transforms = motion.global_transforms()
+        heights = [transforms[1][..., 1].reshape(-1)]
+        heights += [p[:, 1] for p in motion.end_site_positions(transforms).values()]
         local[:, 0, 1] -= float(np.min(np.concatenate(heights)))
     tol = max(1e-9, 0.5 * 10.0**-precision)
     columns: dict[int, np.ndarray] = {}

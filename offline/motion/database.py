@@ -26,7 +26,7 @@ from offline.motion.cleanup import Cleanup, clean_clip
 from offline.motion.features import FeatureParams, MotionFeatures, motion_features
 from offline.motion.skeleton import Motion, Skeleton
 
-CACHE_VERSION = 2  # 2: clips cleaned (offline.motion.cleanup) before analysis
+CACHE_VERSION = 3  # 2: clips cleaned (offline.motion.cleanup) before analysis; 3: skating
 """Bumped whenever the analysis or the cache layout changes: old entries are then unused."""
 CACHE_ENV = "DANCE_CACHE_DIR"
 """Environment variable naming the cache folder (default: the XDG cache folder)."""
@@ -72,6 +72,9 @@ class ClipAnalysis:
     cleanup : Cleanup
         What :func:`offline.motion.cleanup.clean_clip` changed in the file's motion
         (``motion`` is the cleaned one: glitches repaired, feet at height 0).
+    foot_skating : float in [0, 1]
+        :func:`offline.metrics.foot_skating_ratio` of the cleaned clip (0 for a rig without
+        recognisable feet), measured once here for the report and the streaming picker.
     """
 
     name: str
@@ -80,6 +83,7 @@ class ClipAnalysis:
     features: MotionFeatures
     key: str
     cleanup: Cleanup = field(default_factory=Cleanup)
+    foot_skating: float = 0.0
 
     @property
     def duration_s(self) -> float:
@@ -345,9 +349,18 @@ def _analyse_or_load(
     )
     motion, cleanup = clean_clip(motion)
     body, feats = analyse_motion(motion, params)
-    clip = ClipAnalysis(rel, motion, body, feats, key, cleanup)
+    clip = ClipAnalysis(rel, motion, body, feats, key, cleanup, _skating(motion))
     _save_entry(entry, clip)
     return clip, False
+
+
+def _skating(motion: Motion) -> float:
+    from offline.metrics import foot_skating_ratio
+
+    try:
+        return foot_skating_ratio(motion) if motion.n_frames > 2 else 0.0
+    except DanceError:  # a skeleton without recognisable feet
+        return 0.0
 
 
 def _save_entry(entry: Path, clip: ClipAnalysis) -> None:
@@ -362,6 +375,7 @@ def _save_entry(entry: Path, clip: ClipAnalysis) -> None:
         "params": f.params,
         "repaired_frames": clip.cleanup.repaired_frames,
         "floor_shift_m": clip.cleanup.floor_shift_m,
+        "foot_skating": clip.foot_skating,
     }
     arrays = {
         "meta": np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
@@ -418,4 +432,4 @@ def _load_entry(entry: Path, rel: str, key: str) -> ClipAnalysis:
             dict(meta["params"]),
         )
         cleanup = Cleanup(int(meta["repaired_frames"]), float(meta["floor_shift_m"]))
-    return ClipAnalysis(rel, motion, body, feats, key, cleanup)
+    return ClipAnalysis(rel, motion, body, feats, key, cleanup, float(meta["foot_skating"]))

@@ -181,7 +181,7 @@ def _split_long(cuts: list[float], longest: float) -> list[float]:
 
 def rhythm_scores(
     anchors_s: np.ndarray,
-    stretch: float,
+    stretch: float | np.ndarray,
     beats_rel_s: np.ndarray,
     keyposes_s: np.ndarray,
     span_s: float,
@@ -194,7 +194,8 @@ def rhythm_scores(
     ----------
     anchors_s : np.ndarray [shape=(A,)] [s]
         Clip time at the slot start, per candidate.
-    stretch : float
+    stretch : float or np.ndarray [shape=(A,)]
+        One stretch for all, or one per candidate.
     beats_rel_s : np.ndarray [shape=(B,)] [s]
         Target beats, relative to the slot start (music time).
     keyposes_s : np.ndarray [shape=(K,)] [s]
@@ -208,13 +209,14 @@ def rhythm_scores(
     """
     if keyposes_s.size == 0 or beats_rel_s.size == 0:
         return np.zeros(anchors_s.shape[0])
-    tau = anchors_s[:, None] + stretch * beats_rel_s[None, :]  # (A, B) clip times
+    s = np.broadcast_to(np.asarray(stretch, dtype=np.float64), anchors_s.shape)
+    tau = anchors_s[:, None] + s[:, None] * beats_rel_s[None, :]  # (A, B) clip times
     idx = np.clip(np.searchsorted(keyposes_s, tau), 1, keyposes_s.size - 1)
     left, right = keyposes_s[idx - 1], keyposes_s[idx]
-    d = np.minimum(np.abs(tau - left), np.abs(tau - right)) / stretch  # music seconds
+    d = np.minimum(np.abs(tau - left), np.abs(tau - right)) / s[:, None]  # music seconds
     hits = (d <= tolerance_s).sum(axis=1)
     lo = np.searchsorted(keyposes_s, anchors_s - 1e-9)
-    hi = np.searchsorted(keyposes_s, anchors_s + stretch * span_s - 1e-9)
+    hi = np.searchsorted(keyposes_s, anchors_s + s * span_s - 1e-9)
     n_keys = hi - lo
     hits = np.minimum(hits, n_keys)  # two beats on one key-pose are one coincidence
     return 2.0 * hits / (beats_rel_s.size + n_keys)
@@ -252,7 +254,7 @@ def find_candidates(
     ``allowed`` restricts the clips searched (used for pins).
     """
     found: list[Candidate] = []
-    blocks: list[tuple[int, float, bool, int, np.ndarray, np.ndarray]] = []
+    blocks: list[tuple[int, bool, int, np.ndarray, np.ndarray, np.ndarray]] = []
     rel = slot.beats_s - slot.start_s
     variants: list[tuple[bool, int, np.ndarray]] = [(False, 0, rel)]
     if rel.size >= 2:
@@ -260,6 +262,7 @@ def find_candidates(
     if rel.size == 0:
         # no beat to match (a rest, a fade-out): any key-pose may start the piece
         variants = [(False, 0, np.zeros(1))]
+    stretches = np.asarray(stretches, dtype=np.float64)
     for c_idx, clip in enumerate(clips):
         if allowed is not None and c_idx not in allowed:
             continue
@@ -270,25 +273,28 @@ def find_candidates(
         for half, phase, target in variants:
             if target.size == 0:
                 continue
-            for s in stretches:
-                anchors = keys - s * target[0]
-                ok = (anchors >= 0) & (anchors + s * slot.duration_s <= duration)
-                if not ok.any():
-                    continue
-                a = anchors[ok]
-                sc = rhythm_scores(a, float(s), target, keys, slot.duration_s)
-                if half:
-                    sc = sc * HALF_TIME_WEIGHT
-                blocks.append((c_idx, float(s), half, phase, a, sc))
+            # every stretch and every key-pose anchor at once, stretch-major (S, K)
+            anchors = keys[None, :] - stretches[:, None] * target[0]
+            s_all = np.broadcast_to(stretches[:, None], anchors.shape)
+            ok = (anchors >= 0) & (anchors + s_all * slot.duration_s <= duration)
+            if not ok.any():
+                continue
+            a, s_ok = anchors[ok], s_all[ok]
+            sc = rhythm_scores(a, s_ok, target, keys, slot.duration_s)
+            if half:
+                sc = sc * HALF_TIME_WEIGHT
+            blocks.append((c_idx, half, phase, a, s_ok, sc))
     if not blocks:
         return []
     best = max(float(b[5].max()) for b in blocks)
     floor = max(min(min_score, best), best - SCORE_MARGIN)
     # Candidate objects only for the scores that can be kept (there are 10^4-10^5 others)
-    for c_idx, s, half, phase, a, sc in blocks:
+    for c_idx, half, phase, a, s_ok, sc in blocks:
         for k in np.flatnonzero(sc >= floor):
             found.append(
-                Candidate(slot.index, c_idx, float(a[k]), s, half, float(sc[k]), 0.0, phase)
+                Candidate(
+                    slot.index, c_idx, float(a[k]), float(s_ok[k]), half, float(sc[k]), 0.0, phase
+                )
             )
     found.sort(key=lambda c: (-c.score, abs(c.stretch - 1.0), c.half_time, c.clip, c.start_s))
     chosen: list[Candidate] = []

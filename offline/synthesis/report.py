@@ -45,7 +45,7 @@ def dance_metrics(dance: Dance, music: MusicAnalysis, db: MotionDatabase) -> dic
     f, p, r = metrics.hit_f_measure(beats, feats.keyposes_s)
     used = sorted({c.clip for c in dance.chosen})
     sources = [db.clips[i].motion for i in used]
-    skating_src = float(np.mean([metrics.foot_skating_ratio(m) for m in sources]))
+    skating_src = float(np.mean([db.clips[i].foot_skating for i in used]))
     seg_music = np.array([s.intensity for s in music.segments])
     slot_music = np.array([seg_music[s.segment] for s in dance.slots])
     fps = motion.fps
