@@ -27,8 +27,8 @@ from typing import BinaryIO
 
 import numpy as np
 import soundfile as sf
-from scipy.signal import resample_poly
 
+from offline.dsp import resample_poly
 from offline.errors import AudioError, ParameterError
 
 __all__ = [
@@ -92,7 +92,7 @@ def load_audio(
         channels and integer or float samples.
     sr : int > 0 or None [Hz]
         Sample rate of the result. The file is resampled with
-        :func:`scipy.signal.resample_poly` (:func:`resample`). ``None`` keeps the file's rate.
+        :func:`offline.dsp.resample_poly` (:func:`resample`). ``None`` keeps the file's rate.
 
     Returns
     -------
@@ -180,7 +180,8 @@ def to_mono(y: np.ndarray) -> np.ndarray:
 def resample(y: np.ndarray, sr_in: int, sr_out: int) -> np.ndarray:
     """Change the sample rate of a mono signal by rational polyphase filtering.
 
-    With ``g = gcd(sr_in, sr_out)`` this is ``resample_poly(y, sr_out // g, sr_in // g)``:
+    With ``g = gcd(sr_in, sr_out)`` this is ``resample_poly(y, sr_out // g, sr_in // g)``
+    (:func:`offline.dsp.resample_poly`):
     44100 -> 22050 Hz is up 1, down 2; 48000 -> 22050 Hz is up 147, down 320. Its
     anti-aliasing filter (Kaiser window, beta 5) keeps amplitude within 1 % below
     0.9 x the lower Nyquist frequency.

@@ -29,10 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
-from scipy.signal import find_peaks
 from scipy.sparse import csr_array
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
+from offline.dsp import peaks_with_bases
 from offline.errors import ParameterError
 from offline.motion.body import map_skeleton
 from offline.motion.skeleton import Motion
@@ -155,10 +155,10 @@ def motion_beats(
     sigma = max(0.5, smooth_s * motion.fps)  # [s] * [frames / s] = [frames]
     smooth = gaussian_filter1d(speed, sigma, mode="nearest")
     distance = max(1, round(min_spacing_s * motion.fps))  # [s] * [frames / s] = [frames]
-    peaks, props = find_peaks(-smooth, distance=distance, prominence=0.0, plateau_size=1)
+    peaks, left, right = peaks_with_bases(-smooth, distance=distance)
     if peaks.size == 0:
         return np.zeros(0)
-    lower_max = np.minimum(smooth[props["left_bases"]], smooth[props["right_bases"]])
+    lower_max = np.minimum(smooth[left], smooth[right])
     deep = smooth[peaks] <= (1.0 - min_depth) * lower_max
     keep = deep & (lower_max >= min_peak_speed_m_per_s) & (lower_max > 0)
     # Smoothing pushes the minima of two close stops apart and moves a minimum towards the

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
-from scipy.signal import find_peaks
 
+from offline.dsp import peaks_with_bases
 from offline.errors import ParameterError
 from offline.motion.body import LINK_NAMES, BodyFrames
 
@@ -120,12 +120,10 @@ def key_poses(
     smooth = gaussian_filter1d(W, max(0.5, smooth_s * fps), mode="nearest")
     distance = max(1, round(min_spacing_s * fps))
     # depth relative to the neighbouring maxima: scipy's prominence on -W, compared with
-    # the lower neighbouring maximum, which find_peaks reports as the higher base of -W
-    peaks, props = find_peaks(-smooth, distance=distance, prominence=0.0, plateau_size=1)
+    # the lower neighbouring maximum, which peaks_with_bases reports as the higher base of -W
+    peaks, left, right = peaks_with_bases(-smooth, distance=distance)
     if peaks.size == 0:
         return peaks
-    left = props["left_bases"]
-    right = props["right_bases"]
     lower_max = np.minimum(smooth[left], smooth[right])
     depth = lower_max - smooth[peaks]
     keep = (depth >= min_depth * np.maximum(lower_max, 1e-12)) & (lower_max > 0)

@@ -24,7 +24,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from offline.errors import MotionError, ParameterError
 
@@ -221,7 +220,22 @@ class Motion:
         return out
 
     def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
-        """Forward kinematics: world rotations (T, J, 4) xyzw and positions (T, J, 3) [m]."""
+        """Forward kinematics: world rotations (T, J, 4) xyzw and positions (T, J, 3) [m].
+
+        A motion is immutable (its arrays are read-only), so the result is kept with it and
+        later calls return copies of it; a dance's report, its facing, its floor and its
+        BVH file each need it (a 60 s dance: 25 passes, 0.8 s, before). Not kept above
+        :data:`FK_KEEP` joint-frames (a 30-minute dance), where memory matters more.
+        """
+        kept = self.__dict__.get("_fk")
+        if kept is not None:
+            return kept[0].copy(), kept[1].copy()
+        q_world, p_world = self._forward_kinematics()
+        if self.n_frames * self.skeleton.n_joints <= FK_KEEP:
+            object.__setattr__(self, "_fk", (q_world.copy(), p_world.copy()))
+        return q_world, p_world
+
+    def _forward_kinematics(self) -> tuple[np.ndarray, np.ndarray]:
         sk = self.skeleton
         local_t = self.local_translations()
         q_world = np.empty_like(self.rotations)
@@ -395,6 +409,11 @@ def mirror_pairs(names: Sequence[str]) -> list[tuple[str, str]]:
     return found
 
 
+FK_KEEP: int = 4_000_000
+"""Largest motion (frames x joints) whose forward kinematics :meth:`Motion.global_transforms`
+keeps (about 220 MB of float64; a 20-minute dance of 31 joints at 60 fps)."""
+
+
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b`` of xyzw quaternions, (..., 4): rotate by b, then by a."""
     ax, ay, az, aw = np.moveaxis(a, -1, 0)
@@ -450,6 +469,8 @@ def euler_to_quat(angles_deg: np.ndarray, order: str) -> np.ndarray:
     -------
     np.ndarray [shape=(..., 4)], xyzw
     """
+    from scipy.spatial.transform import Rotation  # 0.5 s to import: only where needed
+
     a = np.asarray(angles_deg, dtype=np.float64)
     flat = a.reshape(-1, 3)
     q = Rotation.from_euler(order.upper(), flat, degrees=True).as_quat()
@@ -457,8 +478,47 @@ def euler_to_quat(angles_deg: np.ndarray, order: str) -> np.ndarray:
 
 
 def quat_to_euler(q: np.ndarray, order: str) -> np.ndarray:
-    """Inverse of :func:`euler_to_quat`: (..., 4) xyzw -> (..., 3) degrees in ``order``."""
+    """Inverse of :func:`euler_to_quat`: (..., 4) xyzw -> (..., 3) degrees in ``order``.
+
+    Three different axes (every BVH rig we know: ``ZXY``, ``ZYX``, ``XYZ`` ...) are solved
+    here from the rotation matrix ``R = R_i(a) R_j(b) R_k(c)``: ``b = asin(+-R[i, k])``,
+    ``a`` and ``c`` from the two ``atan2`` of the row and column it leaves; at gimbal lock
+    (``|cos b| < 1e-7``) ``c = 0`` and ``a`` takes the whole turn, as scipy does. A
+    repeated axis (``ZXZ``) goes to scipy's ``Rotation`` (imported only then: it takes half
+    a second to import, more than writing a dance).
+    """
     q = np.asarray(q, dtype=np.float64)
     flat = q.reshape(-1, 4)
-    e = Rotation.from_quat(flat).as_euler(order.upper(), degrees=True)
+    seq = order.upper()
+    if len(set(seq)) != 3:
+        from scipy.spatial.transform import Rotation
+
+        e = Rotation.from_quat(flat).as_euler(seq, degrees=True)
+        return e.reshape(*q.shape[:-1], 3)
+    i, j, k = ("XYZ".index(c) for c in seq)
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0  # +1 for a cyclic order (XYZ, YZX, ZXY)
+    R = _quat_matrix(flat / np.linalg.norm(flat, axis=1, keepdims=True))
+    sb = np.clip(sign * R[:, i, k], -1.0, 1.0)
+    b = np.arcsin(sb)
+    cb = np.sqrt(np.maximum(0.0, 1.0 - sb * sb))
+    a = np.arctan2(-sign * R[:, j, k], R[:, k, k])
+    c = np.arctan2(-sign * R[:, i, j], R[:, i, i])
+    lock = cb < 1e-7
+    if lock.any():  # R = R_i(a + -c) R_j(+-90): put the whole turn in a
+        a[lock] = np.arctan2(sign * R[lock, k, j], R[lock, j, j])
+        c[lock] = 0.0
+    e = np.degrees(np.stack([a, b, c], axis=1))
     return e.reshape(*q.shape[:-1], 3)
+
+
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) of unit quaternions (N, 4) xyzw."""
+    x, y, z, w = q.T
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=1,
+    )

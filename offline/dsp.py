@@ -1,0 +1,162 @@
+"""Two signal routines of our own: peaks with their bases, and polyphase resampling.
+
+Both follow the definitions of ``scipy.signal`` (``find_peaks`` with ``distance``,
+``prominence`` and ``plateau_size``; ``resample_poly`` with its Kaiser-windowed filter), and
+the tests check them against it. Why not call scipy: importing ``scipy.signal`` takes 1.2 s
+here (SciPy 1.17 builds its array-API wrappers and parses every docstring at import), the
+largest part of a ``dance synth`` that should take 3 s in all, while these two needs are a
+few dozen lines.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from offline.errors import ParameterError
+
+KAISER_BETA: float = 5.0
+"""Kaiser window of the anti-aliasing filter (as ``resample_poly``'s default)."""
+HALF_TAPS_PER_RATE: int = 10
+"""Half the filter length per unit of ``max(up, down)`` (as ``resample_poly``)."""
+
+
+def _local_maxima(x: np.ndarray) -> np.ndarray:
+    """Midpoints of the local maxima of ``x`` (a flat top counts once, at its middle,
+    rounded down), never the first or last sample; ``(P,)`` int."""
+    n = x.size
+    if n < 3:
+        return np.zeros(0, dtype=np.int64)
+    # runs of equal values: each run's first index, its value, its length
+    change = np.flatnonzero(np.diff(x) != 0) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [n]]) - 1  # inclusive
+    vals = x[starts]
+    up = np.zeros(starts.size, dtype=bool)
+    down = np.zeros(starts.size, dtype=bool)
+    up[1:] = vals[1:] > vals[:-1]
+    down[:-1] = vals[:-1] > vals[1:]
+    top = up & down  # higher than the run before and the run after
+    return (starts[top] + ends[top]) // 2
+
+
+def _keep_apart(peaks: np.ndarray, priority: np.ndarray, distance: int) -> np.ndarray:
+    """Which peaks survive when, highest first, each removes the lower ones nearer than
+    ``distance`` samples; ``(P,)`` bool."""
+    keep = np.ones(peaks.size, dtype=bool)
+    order = np.argsort(priority)
+    for j in order[::-1].tolist():
+        if not keep[j]:
+            continue
+        lo = int(np.searchsorted(peaks, peaks[j] - distance, side="right"))
+        hi = int(np.searchsorted(peaks, peaks[j] + distance, side="left"))
+        keep[lo:j] = False
+        keep[j + 1 : hi] = False
+    return keep
+
+
+def _bases(x: np.ndarray, peaks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Prominence of each peak and its left and right bases.
+
+    From a peak, walk outwards on each side while the signal is no higher than the peak;
+    the base on that side is where the walk saw its lowest value (the first such sample
+    from the peak); the prominence is the peak's height over the higher of the two bases.
+    """
+    n = x.size
+    prom = np.empty(peaks.size)
+    left = np.empty(peaks.size, dtype=np.int64)
+    right = np.empty(peaks.size, dtype=np.int64)
+    for k, p in enumerate(peaks.tolist()):
+        h = x[p]
+        # left: up to the first sample higher than the peak (exclusive)
+        higher = np.flatnonzero(x[:p] > h)
+        a = int(higher[-1]) + 1 if higher.size else 0
+        seg = x[a : p + 1]
+        i = int(np.argmin(seg[::-1]))  # the lowest, nearest the peak on ties
+        left[k] = p - i
+        higher = np.flatnonzero(x[p + 1 :] > h)
+        b = p + int(higher[0]) if higher.size else n - 1
+        seg = x[p : b + 1]
+        right[k] = p + int(np.argmin(seg))
+        prom[k] = h - max(x[left[k]], x[right[k]])
+    return prom, left, right
+
+
+def peaks_with_bases(
+    x: np.ndarray, *, distance: int = 1, min_prominence: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Local maxima of ``x`` at least ``distance`` apart, with their bases.
+
+    As ``scipy.signal.find_peaks(x, distance=distance, prominence=min_prominence,
+    plateau_size=1)``: the maxima (a flat top at its middle), thinned so that no two are
+    closer than ``distance`` samples (the higher kept), those with a prominence of at least
+    ``min_prominence``.
+
+    Returns
+    -------
+    (peaks, left_bases, right_bases) : np.ndarray [shape=(P,)], int [samples]
+    """
+    if distance < 1:
+        raise ParameterError(f"distance={distance} must be >= 1 sample")
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    peaks = _local_maxima(x)
+    if peaks.size == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    if distance > 1:
+        peaks = peaks[_keep_apart(peaks, x[peaks], math.ceil(distance))]
+    prom, left, right = _bases(x, peaks)
+    ok = prom >= min_prominence
+    return peaks[ok], left[ok], right[ok]
+
+
+def _lowpass(numtaps: int, cutoff: float) -> np.ndarray:
+    """A linear-phase low-pass FIR: the windowed sinc of ``cutoff`` (a fraction of the
+    Nyquist frequency), Kaiser window, scaled to unit gain at 0 Hz."""
+    m = np.arange(numtaps) - 0.5 * (numtaps - 1)
+    h = cutoff * np.sinc(cutoff * m) * np.kaiser(numtaps, KAISER_BETA)
+    return h / h.sum()
+
+
+def resample_poly(x: np.ndarray, up: int, down: int) -> np.ndarray:
+    """``x`` at ``up / down`` times its rate, by polyphase filtering.
+
+    The signal is (in effect) upsampled by ``up`` with zeros, low-pass filtered at the
+    lower Nyquist frequency (:func:`_lowpass`, ``2 * HALF_TAPS_PER_RATE * max(up, down) + 1``
+    taps, gain ``up``) and kept every ``down``-th sample, aligned so that output sample
+    ``k`` is input time ``k * down / up``; the output has ``ceil(len(x) * up / down)``
+    samples. Only the needed outputs are computed: one gather per filter phase.
+    """
+    g = math.gcd(int(up), int(down))
+    up, down = int(up) // g, int(down) // g
+    if up < 1 or down < 1:
+        raise ParameterError(f"up={up} and down={down} must be positive")
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    if up == down == 1:
+        return x.copy()
+    n_in = x.size
+    n_out = -(-n_in * up // down)
+    rate = max(up, down)
+    half = HALF_TAPS_PER_RATE * rate
+    h = _lowpass(2 * half + 1, 1.0 / rate) * up
+    if up == 1:  # plain decimation: one convolution, every down-th sample from the centre
+        return np.convolve(x, h)[half : half + n_out * down : down]
+    # output k sits at upsampled index k * down + half (the filter's centre)
+    i = np.arange(n_out, dtype=np.int64) * down + half
+    phase = i % up
+    m0 = i // up  # the newest input sample each output reaches
+    taps = -(-h.size // up)  # taps per phase
+    hp = np.zeros((up, taps))
+    for p in range(up):
+        sub = h[p::up]
+        hp[p, : sub.size] = sub
+    pad = np.concatenate([np.zeros(taps), x, np.zeros(taps)])
+    y = np.empty(n_out)
+    t = np.arange(taps)
+    block = max(1, 2_000_000 // taps)
+    for a in range(0, n_out, block):
+        b = min(n_out, a + block)
+        idx = m0[a:b, None] - t[None, :] + taps  # into the padded input
+        y[a:b] = np.einsum("kt,kt->k", pad[idx], hp[phase[a:b]])
+    return y

@@ -1,0 +1,71 @@
+"""offline.dsp against scipy.signal, whose definitions it follows (and whose import it saves),
+and the numpy Euler angles of offline.motion.skeleton against scipy's Rotation."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.signal import find_peaks
+from scipy.signal import resample_poly as scipy_resample_poly
+from scipy.spatial.transform import Rotation
+
+from offline.dsp import peaks_with_bases, resample_poly
+from offline.errors import ParameterError
+from offline.motion.skeleton import quat_to_euler
+
+
+def test_peaks_and_bases_are_scipys() -> None:
+    rng = np.random.default_rng(0)
+    for trial in range(600):
+        n = int(rng.integers(3, 300))
+        kind = trial % 3
+        if kind == 0:
+            x = rng.normal(size=n)
+        elif kind == 1:
+            x = np.round(rng.normal(size=n) * 2) / 2  # flat tops and ties
+        else:
+            x = np.round(np.cumsum(rng.normal(size=n)), 1)
+        d = int(rng.integers(1, 20))
+        want, props = find_peaks(x, distance=d, prominence=0.0, plateau_size=1)
+        got, left, right = peaks_with_bases(x, distance=d)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(left, props["left_bases"])
+        np.testing.assert_array_equal(right, props["right_bases"])
+    assert peaks_with_bases(np.array([1.0, 2.0]))[0].size == 0
+    with pytest.raises(ParameterError):
+        peaks_with_bases(np.zeros(5), distance=0)
+
+
+@pytest.mark.parametrize(("up", "down"), [(1, 2), (147, 320), (160, 147), (2, 1), (1, 3), (3, 3)])
+def test_resampling_is_scipys(up: int, down: int) -> None:
+    rng = np.random.default_rng(up * 1000 + down)
+    for n in (1, 2, 7, 10007):
+        x = rng.normal(size=n)
+        want = scipy_resample_poly(x, up, down)
+        got = resample_poly(x, up, down)
+        assert got.shape == want.shape
+        np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_euler_angles_are_scipys_and_survive_gimbal_lock() -> None:
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(5000, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    for order in ("".join(p) for p in itertools.permutations("XYZ")):
+        want = Rotation.from_quat(q).as_euler(order, degrees=True)
+        got = quat_to_euler(q, order)
+        np.testing.assert_allclose(((got - want) + 180.0) % 360.0 - 180.0, 0.0, atol=1e-9)
+        # at and next to gimbal lock the angles still give the rotation back
+        lock = np.c_[
+            rng.uniform(-180, 180, 200),
+            90.0 * rng.choice([-1.0, 1.0], 200) + rng.normal(scale=1e-6, size=200),
+            rng.uniform(-180, 180, 200),
+        ]
+        ql = Rotation.from_euler(order, lock, degrees=True).as_quat()
+        back = Rotation.from_euler(order, quat_to_euler(ql, order), degrees=True)
+        assert (back.inv() * Rotation.from_quat(ql)).magnitude().max() < 1e-6
+    # a repeated axis (proper Euler angles) still works, through scipy
+    zxz = quat_to_euler(q[:10], "ZXZ")
+    np.testing.assert_allclose(zxz, Rotation.from_quat(q[:10]).as_euler("ZXZ", degrees=True))
