@@ -214,7 +214,7 @@ def resample(y: np.ndarray, sr_in: int, sr_out: int) -> np.ndarray:
     if sr_in == sr_out or y.size == 0:
         return y.astype(np.float32)  # astype copies
     g = math.gcd(int(sr_in), int(sr_out))
-    return np.asarray(resample_poly(y, int(sr_out) // g, int(sr_in) // g), dtype=np.float32)
+    return resample_poly(y, int(sr_out) // g, int(sr_in) // g, dtype=np.float32)
 
 
 def check_analysable(
@@ -313,6 +313,9 @@ def _read_mono(audio: sf.SoundFile, name: str) -> np.ndarray:
     # read (mpg123 reports damage as a short read, not an error, so nothing is lost).
     block_frames = -1 if audio.format == "MP3" else _BLOCK_FRAMES
     blocks: list[np.ndarray] = []
+    # the announced length, filled in place: a list of blocks and then their concatenation
+    # would hold the signal twice (a 30-minute file: 320 MB more)
+    whole = np.empty(announced, np.float32) if 0 < announced < _UNKNOWN_FRAMES else None
     n_read = 0
     while True:
         try:
@@ -326,7 +329,14 @@ def _read_mono(audio: sf.SoundFile, name: str) -> np.ndarray:
             break
         if not np.isfinite(block).all():
             raise AudioError(f"{name} contains NaN or infinite samples; {_FIX} with finite ones")
-        blocks.append(to_mono(block))
+        mono = to_mono(block)
+        if whole is not None and n_read + mono.size <= whole.size:
+            whole[n_read : n_read + mono.size] = mono
+        else:
+            if whole is not None:  # more than announced: keep what came, as blocks
+                blocks.append(whole[:n_read].copy())
+                whole = None
+            blocks.append(mono)
         n_read += block.shape[0]
     if 0 < announced < _UNKNOWN_FRAMES:
         slack = 0
@@ -337,6 +347,8 @@ def _read_mono(audio: sf.SoundFile, name: str) -> np.ndarray:
                 f"{name} is truncated or corrupt: decoding stopped at {_seconds(n_read, sr)} "
                 f"of the {_seconds(announced, sr)} its header announces; {_FIX}"
             )
+    if whole is not None:
+        return whole[:n_read]
     if not blocks:
         return np.zeros(0, np.float32)
     return np.concatenate(blocks)

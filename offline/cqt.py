@@ -11,6 +11,7 @@ Frame ``t`` is centred on sample ``t * hop_length``, i.e. at ``t * hop_length / 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -180,6 +181,7 @@ def cqt(
     hop_length: int | None = None,
     kernels: CQTKernels | None = None,
     chunk_frames: int = 1024,
+    on_progress: Callable[[float], None] | None = None,
 ) -> np.ndarray:
     """Whole-file constant-Q magnitude spectrogram X(t, k) of §5.1.
 
@@ -199,6 +201,8 @@ def cqt(
         Reuse prebuilt kernels (must match ``sr``); built with the defaults otherwise.
     chunk_frames : int > 0
         Frames per matrix product; bounds memory at ``chunk_frames * n_window`` floats.
+    on_progress : callable(fraction), optional
+        Told after each chunk how much of the signal is done (a progress bar).
 
     Returns
     -------
@@ -228,6 +232,8 @@ def cqt(
         stop = min(n_frames, start + chunk_frames)
         products = np.ascontiguousarray(windows[start:stop]) @ basis_t
         out[start:stop] = cqt_frame_magnitude(kernels, products)
+        if on_progress is not None:
+            on_progress(stop / n_frames)
     return out
 
 

@@ -119,29 +119,47 @@ def _lowpass(numtaps: int, cutoff: float) -> np.ndarray:
     return h / h.sum()
 
 
-def resample_poly(x: np.ndarray, up: int, down: int) -> np.ndarray:
+BLOCK_OUT: int = 1 << 18
+"""Output samples :func:`resample_poly` computes at a time: memory stays a few MB whatever
+the length (a 30-minute file at 44.1 kHz is 80 million samples)."""
+
+
+def resample_poly(
+    x: np.ndarray, up: int, down: int, *, dtype: type[np.floating] = np.float64
+) -> np.ndarray:
     """``x`` at ``up / down`` times its rate, by polyphase filtering.
 
     The signal is (in effect) upsampled by ``up`` with zeros, low-pass filtered at the
     lower Nyquist frequency (:func:`_lowpass`, ``2 * HALF_TAPS_PER_RATE * max(up, down) + 1``
     taps, gain ``up``) and kept every ``down``-th sample, aligned so that output sample
     ``k`` is input time ``k * down / up``; the output has ``ceil(len(x) * up / down)``
-    samples. Only the needed outputs are computed: one gather per filter phase.
+    samples, of ``dtype``. Only the needed outputs are computed, :data:`BLOCK_OUT` at a
+    time (a convolution per block for a plain decimation, one gather per block otherwise).
     """
     g = math.gcd(int(up), int(down))
     up, down = int(up) // g, int(down) // g
     if up < 1 or down < 1:
         raise ParameterError(f"up={up} and down={down} must be positive")
-    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    x = np.asarray(x).reshape(-1)
     if up == down == 1:
-        return x.copy()
+        return x.astype(dtype)
     n_in = x.size
     n_out = -(-n_in * up // down)
     rate = max(up, down)
     half = HALF_TAPS_PER_RATE * rate
     h = _lowpass(2 * half + 1, 1.0 / rate) * up
-    if up == 1:  # plain decimation: one convolution, every down-th sample from the centre
-        return np.convolve(x, h)[half : half + n_out * down : down]
+    y = np.empty(n_out, dtype=dtype)
+    if up == 1:  # plain decimation: convolve, keep every down-th sample from the centre
+        n_h = h.size
+        for a in range(0, n_out, BLOCK_OUT):
+            b = min(n_out, a + BLOCK_OUT)
+            lo, hi = a * down + half - (n_h - 1), (b - 1) * down + half  # input span, inclusive
+            seg = np.zeros(hi - lo + 1)
+            src_lo, src_hi = max(lo, 0), min(hi + 1, n_in)
+            if src_hi > src_lo:
+                seg[src_lo - lo : src_hi - lo] = x[src_lo:src_hi]
+            y[a:b] = np.convolve(seg, h, mode="valid")[::down]
+        return y
     # output k sits at upsampled index k * down + half (the filter's centre)
     i = np.arange(n_out, dtype=np.int64) * down + half
     phase = i % up
@@ -151,10 +169,9 @@ def resample_poly(x: np.ndarray, up: int, down: int) -> np.ndarray:
     for p in range(up):
         sub = h[p::up]
         hp[p, : sub.size] = sub
-    pad = np.concatenate([np.zeros(taps), x, np.zeros(taps)])
-    y = np.empty(n_out)
+    pad = np.concatenate([np.zeros(taps), x.astype(np.float64), np.zeros(taps)])
     t = np.arange(taps)
-    block = max(1, 2_000_000 // taps)
+    block = max(1, min(BLOCK_OUT, 2_000_000 // taps))
     for a in range(0, n_out, block):
         b = min(n_out, a + block)
         idx = m0[a:b, None] - t[None, :] + taps  # into the padded input

@@ -17,6 +17,7 @@ import numpy as np
 
 from offline import audio, cqt, intensity, rhythm, structure
 from offline.errors import AudioError, DanceError, ParameterError
+from offline.progress import Stages
 
 
 @dataclass(frozen=True)
@@ -124,10 +125,28 @@ class MusicAnalysis:
         }
 
 
+ANALYSIS_STAGES: dict[str, float] = {
+    "decode": 6.0,
+    "CQT": 55.0,
+    "rhythm": 12.0,
+    "structure": 22.0,
+    "intensity": 5.0,
+}
+"""Stages of the analysis and their rough shares of its time (a progress bar's)."""
+
+
 def analyze_signal(
-    y: np.ndarray, *, sr: int, source: str = "<array>", timings: dict[str, float] | None = None
+    y: np.ndarray,
+    *,
+    sr: int,
+    source: str = "<array>",
+    timings: dict[str, float] | None = None,
+    progress: Stages | None = None,
 ) -> MusicAnalysis:
     """Analyse a mono signal already at the analysis rate (see :func:`analyze_music`).
+
+    ``progress`` (:class:`offline.progress.Stages` over :data:`ANALYSIS_STAGES`) is told
+    each stage as it starts, and how far the CQT is.
 
     Raises
     ------
@@ -141,11 +160,21 @@ def analyze_signal(
     duration_s = y.shape[0] / sr
 
     t0 = time.perf_counter()
+    if progress is not None:
+        progress.start("CQT")
     kernels = cqt.cqt_kernels(sr)
-    X = cqt.cqt(y, sr=sr, hop_length=hop, kernels=kernels)
+    X = cqt.cqt(
+        y,
+        sr=sr,
+        hop_length=hop,
+        kernels=kernels,
+        on_progress=None if progress is None else progress.within,
+    )
     t1 = time.perf_counter()
     timings["cqt"] = t1 - t0
 
+    if progress is not None:
+        progress.start("rhythm")
     perc = rhythm.percussive_flux(y, sr=sr, hop_length=hop)
     D = rhythm.onset_envelope(X, perc)
     try:
@@ -155,8 +184,12 @@ def analyze_signal(
     t2 = time.perf_counter()
     timings["rhythm"] = t2 - t1
 
+    if progress is not None:
+        progress.start("structure")
     st = structure.analyze_structure(X, beats_s, fps=fps, duration_s=duration_s)
     t3 = time.perf_counter()
+    if progress is not None:
+        progress.start("intensity")
     timings["structure"] = t3 - t2
 
     spans = [(a, b) for a, b, _ in st.segments]
@@ -181,7 +214,12 @@ def analyze_signal(
     )
 
 
-def analyze_music(path: str | os.PathLike[str], *, sr: int = audio.ANALYSIS_SR) -> MusicAnalysis:
+def analyze_music(
+    path: str | os.PathLike[str],
+    *,
+    sr: int = audio.ANALYSIS_SR,
+    progress: Stages | None = None,
+) -> MusicAnalysis:
     """Decode a file and run the paper's whole music analysis (§5) on it.
 
     Parameters
@@ -202,11 +240,13 @@ def analyze_music(path: str | os.PathLike[str], *, sr: int = audio.ANALYSIS_SR) 
         corrupt, too short or silent file, with a one-line message naming it.
     """
     t0 = time.perf_counter()
+    if progress is not None:
+        progress.start("decode")
     y, sr = audio.load_audio(path, sr=sr)
     timings = {"decode": time.perf_counter() - t0}
     name = os.fspath(path)
     try:
-        return analyze_signal(y, sr=sr, source=name, timings=timings)
+        return analyze_signal(y, sr=sr, source=name, timings=timings, progress=progress)
     except DanceError:
         raise
     except (ValueError, FloatingPointError) as e:  # pragma: no cover - a bug, reported as such

@@ -37,6 +37,8 @@ PERCUSSIVE_FMIN_HZ: float = 1046.5
 """Lower edge of the percussive band: C6, the top of the paper's CQT [Hz]."""
 PERCUSSIVE_N_FFT: int = 512
 """Window of the percussive STFT [samples] at the analysis rate (23 ms at 22 050 Hz)."""
+FLUX_CHUNK: int = 4096
+"""Frames of :func:`percussive_flux`'s spectrum computed at a time (about 40 s of audio)."""
 TIGHTNESS: float = 400.0
 """Cost of a beat interval that departs from the period: ``TIGHTNESS * log(d / P)^2``."""
 ALTERNATION_SLOWER: float = 0.3
@@ -56,7 +58,7 @@ SWING_SUPPORT: float = 1.0
 """Weight of a beat's swung eighth in that beat's salience (:func:`swing_support`)."""
 
 
-def compress(X: np.ndarray, *, gain: float = COMPRESSION) -> np.ndarray:
+def compress(X: np.ndarray, *, gain: float = COMPRESSION, peak: float | None = None) -> np.ndarray:
     """Log-compressed, level-independent CQT magnitudes ``log1p(gain * X / max(X))``.
 
     Eq. 17 compares raw powers, which lets the loudest instrument decide every onset; a
@@ -67,12 +69,15 @@ def compress(X: np.ndarray, *, gain: float = COMPRESSION) -> np.ndarray:
     ----------
     X : np.ndarray [shape=(T, K)], non-negative
     gain : float > 0
+    peak : float, optional
+        The file's maximum, when ``X`` is only a part of it.
 
     Returns
     -------
     np.ndarray [shape=(T, K)], float32, in ``[0, log1p(gain)]``
     """
-    peak = float(np.max(X)) if X.size else 0.0
+    if peak is None:
+        peak = float(np.max(X)) if X.size else 0.0
     if peak <= 0.0:
         return np.zeros_like(X, dtype=np.float32)
     return np.log1p(gain * (X / peak)).astype(np.float32)
@@ -177,11 +182,23 @@ def percussive_flux(
     freqs = np.fft.rfftfreq(n_fft, 1.0 / sr)
     band = freqs >= fmin_hz
     window = np.hanning(n_fft).astype(np.float32)
-    mag = np.abs(np.fft.rfft(windows * window, axis=1))[:, band]
-    comp = compress(mag, gain=gain)
     flux = np.zeros(n_frames, dtype=np.float32)
-    if n_frames > 1:
-        flux[1:] = np.maximum(comp[1:] - comp[:-1], 0.0).sum(axis=1)
+
+    def spectra(a: int, b: int) -> np.ndarray:
+        return np.abs(np.fft.rfft(windows[a:b] * window, axis=1))[:, band]
+
+    # bounded memory: a chunk's spectra at a time, twice (the file's peak first, as
+    # compress needs it); the whole file's spectra were 1.1 GB for 30 minutes
+    chunks = [(a, min(n_frames, a + FLUX_CHUNK)) for a in range(0, n_frames, FLUX_CHUNK)]
+    peak = max((float(np.max(spectra(a, b))) for a, b in chunks if b > a), default=0.0)
+    prev: np.ndarray | None = None
+    for a, b in chunks:
+        comp = compress(spectra(a, b), gain=gain, peak=peak)
+        if prev is not None:
+            comp = np.concatenate([prev, comp])
+        rise = np.maximum(comp[1:] - comp[:-1], 0.0).sum(axis=1)
+        flux[b - rise.shape[0] : b] = rise
+        prev = comp[-1:]
     return flux
 
 

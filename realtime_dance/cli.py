@@ -61,7 +61,11 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         check_output_path(args.json, what="JSON file")
     if args.plot:
         check_output_path(args.plot, what="plot")
-    analysis = analyze_music(args.audio)
+    from offline.music import ANALYSIS_STAGES
+    from offline.progress import Stages
+
+    with Stages(f"analysing {Path(args.audio).name}", ANALYSIS_STAGES) as bar:
+        analysis = analyze_music(args.audio, progress=bar)
     if args.json == "-":
         json.dump(analysis.to_json(), sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -189,15 +193,25 @@ def cmd_synth(args: argparse.Namespace) -> int:
     for path, what in ((args.report, "report"), (args.plot, "plot")):
         if path:
             check_output_path(path, what=what)
+    from offline.music import ANALYSIS_STAGES
+    from offline.progress import Stages
+    from offline.synthesis.synthesize import SYNTH_STAGES
+
     pins = [parse_pin(p) for p in args.pin]
-    music = analyze_music(args.audio)
+    name = Path(args.audio).name
+    with Stages(f"analysing {name}", ANALYSIS_STAGES) as bar:
+        music = analyze_music(args.audio, progress=bar)
     db = _build_db(args.motions, args.cache)
     if not db.clips:
         _print_skipped(db)
         raise _no_clips(db.folder)
-    dance = synthesize(music, db, pins=pins, cache_dir=args.cache, repeat=args.repeat)
-    report = dance_report(dance, music, db)
-    write_bvh(dance.motion, args.output, on_floor=True)
+    with Stages(f"dancing to {name}", SYNTH_STAGES) as bar:
+        dance = synthesize(
+            music, db, pins=pins, cache_dir=args.cache, repeat=args.repeat, progress=bar
+        )
+        bar.start("report")
+        report = dance_report(dance, music, db)
+        write_bvh(dance.motion, args.output, on_floor=True)
     if args.report:
         write_text_atomic(args.report, json.dumps(report, indent=2) + "\n", what="report")
     if args.plot:

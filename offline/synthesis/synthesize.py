@@ -43,6 +43,7 @@ from offline.motion.database import MotionDatabase, move_name
 from offline.motion.mirror import mirror_motion
 from offline.motion.skeleton import Motion
 from offline.music import MusicAnalysis
+from offline.progress import Stages
 from offline.synthesis import graph as graph_mod
 from offline.synthesis.candidates import (
     HALF_TIME_WEIGHT,
@@ -230,6 +231,14 @@ def _edges(
     return edges
 
 
+SYNTH_STAGES: dict[str, float] = {
+    "candidates": 40.0,
+    "motion graph": 5.0,
+    "intensity match": 15.0,
+    "transitions": 25.0,
+    "report": 15.0,
+}
+"""Stages of ``dance synth`` after the analysis and their rough shares of its time."""
 REPEAT_MODES: tuple[str, ...] = ("same", "mirror", "free")
 """What a repeated section dances (:func:`synthesize`'s ``repeat``)."""
 
@@ -542,6 +551,7 @@ def synthesize(
     cache_dir: str | None = None,
     blend_s: float = 0.25,
     repeat: str = "same",
+    progress: Stages | None = None,
 ) -> Dance:
     """Make a dance for ``music`` from the clips of ``db`` (§6-7).
 
@@ -555,6 +565,8 @@ def synthesize(
         Transition length of §6.4.
     repeat : {'same', 'mirror', 'free'}
         What a repeated section dances (module notes).
+    progress : Stages, optional
+        A progress bar over :data:`SYNTH_STAGES`, told each stage as it starts.
 
     Raises
     ------
@@ -600,7 +612,11 @@ def synthesize(
                 cands[c.slot] = [c]
                 fixed.add(c.slot)
             rest = rest[len(pinned_here) :]
+    if progress is not None:
+        progress.start("candidates")
     for slot in slots:
+        if progress is not None:
+            progress.within(slot.index / len(slots))
         if not cands[slot.index]:
             cands[slot.index] = find_candidates(slot, db.clips, allowed=same_rate)
             if not cands[slot.index]:
@@ -612,10 +628,14 @@ def synthesize(
     timings["candidates"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    if progress is not None:
+        progress.start("motion graph")
     graph = graph_mod.build_graph(db, cache_dir=cache_dir)
     timings["graph"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    if progress is not None:
+        progress.start("intensity match")
     seg_intensity = music_histogram(np.array([s.intensity for s in music.segments]))
     slot_music = np.array([seg_intensity[s.segment] for s in slots])
     rate = _HeadingRates(db)
@@ -660,6 +680,8 @@ def synthesize(
     timings["intensity"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    if progress is not None:
+        progress.start("transitions")
     motion, seams = render(
         chosen,
         slots,
