@@ -82,10 +82,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _build_db(folder: str, cache: str | None) -> MotionDatabase:
+def _build_db(folder: str, cache: str | None, workers: int | None = None) -> MotionDatabase:
     from offline.motion.database import MotionDatabase
 
-    return MotionDatabase.build(folder, cache_dir=cache)
+    return MotionDatabase.build(folder, cache_dir=cache, workers=workers)
 
 
 def _print_skipped(db: MotionDatabase) -> None:
@@ -105,9 +105,28 @@ def _no_clips(folder: object) -> DanceError:
     return MotionError(f"no usable motion clip in {str(folder)!r} (see the skipped files above)")
 
 
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of processes") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n} processes: give 1 or more")
+    return n
+
+
+def _add_workers_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--workers",
+        type=_workers,
+        metavar="N",
+        help="processes that analyse the clips not yet in the cache (default: every core)",
+    )
+
+
 def cmd_db_build(args: argparse.Namespace) -> int:
     """``dance db build DIR``: analyse (or load from the cache) every clip of a folder."""
-    db = _build_db(args.folder, args.cache)
+    db = _build_db(args.folder, args.cache, args.workers)
     print(
         f"{db.folder}: {len(db.clips)} clips, {db.total_duration_s:.1f} s of motion "
         f"({db.analysed} analysed, {db.cached} from the cache) in {db.seconds:.2f} s"
@@ -201,7 +220,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
     name = Path(args.audio).name
     with Stages(f"analysing {name}", ANALYSIS_STAGES) as bar:
         music = analyze_music(args.audio, progress=bar)
-    db = _build_db(args.motions, args.cache)
+    db = _build_db(args.motions, args.cache, args.workers)
     if not db.clips:
         _print_skipped(db)
         raise _no_clips(db.folder)
@@ -312,6 +331,8 @@ def build_parser() -> argparse.ArgumentParser:
             "folder", metavar="DIR", help="a folder of .bvh files (and/or CMU .amc + .asf)"
         )
         _add_cache_option(q)
+        if action == "build":
+            _add_workers_option(q)
         if action == "info":
             q.add_argument("--json", metavar="OUT", help="also write the numbers as JSON")
         q.set_defaults(func=func)
@@ -343,6 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
         "time (default), the same mirrored left for right, or a fresh match",
     )
     sy.add_argument("--plot", metavar="PNG", help="music and motion rhythm and intensity (Fig. 10)")
+    _add_workers_option(sy)
     add_library_options(sy, DEFAULT_MOTIONS)
     sy.set_defaults(func=cmd_synth)
 

@@ -9,12 +9,15 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from offline.errors import ParameterError
 from offline.motion import database as dbm
 from offline.motion.bvh import write_bvh
 from offline.motion.database import MotionDatabase
 from offline.motion.features import FeatureParams
 from tests.cli_helpers import ROOT, run_dance
 from tests.motion_helpers import cmu_like_skeleton, min_jerk, still_motion, with_joint_rotation
+
+MOTIONS = ROOT / "assets" / "motions"
 
 SALSA = ROOT.parent / "shared" / "data" / "motion" / "cmu_salsa"
 SALSA_FILES = sorted(SALSA.glob("*.bvh")) if SALSA.is_dir() else []
@@ -238,3 +241,27 @@ def test_move_name_joins_the_tempo_variants_of_a_move() -> None:
     assert move_name("march_112bpm.bvh.gz") == move_name("march.bvh.gz") == "march.bvh.gz"
     assert move_name("cmu_salsa/60_01.bvh") == "cmu_salsa/60_01.bvh"
     assert move_name("bpm_test.bvh") == "bpm_test.bvh"  # no number: not a variant
+
+
+def test_a_pool_of_workers_builds_the_same_library(tmp_path: Path) -> None:
+    """Clips not in the cache are analysed by worker processes; the library is the same."""
+    import shutil
+
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    for name in sorted(p.name for p in MOTIONS.glob("*.bvh.gz"))[:6]:
+        shutil.copy(MOTIONS / name, lib / name)
+    (lib / "broken.bvh").write_text("HIERARCHY\nROOT\n")
+    one = MotionDatabase.build(lib, cache_dir=tmp_path / "c1", progress=False, workers=1)
+    two = MotionDatabase.build(lib, cache_dir=tmp_path / "c2", progress=False, workers=2)
+    assert two.analysed == 6 and two.cached == 0
+    assert [c.name for c in two.clips] == [c.name for c in one.clips]
+    for a, b in zip(one.clips, two.clips, strict=True):
+        np.testing.assert_array_equal(a.features.keyposes, b.features.keyposes)
+        np.testing.assert_array_equal(a.motion.rotations, b.motion.rotations)
+    assert [name for name, _ in two.skipped] == ["broken.bvh"] == [n for n, _ in one.skipped]
+    # the workers wrote the cache: the next build loads everything from it
+    again = MotionDatabase.build(lib, cache_dir=tmp_path / "c2", progress=False, workers=2)
+    assert again.cached == 6 and again.analysed == 0
+    with pytest.raises(ParameterError, match="workers=0"):
+        MotionDatabase.build(lib, cache_dir=tmp_path / "c3", progress=False, workers=0)

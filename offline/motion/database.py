@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from offline.errors import DanceError, MotionError
+from offline.errors import DanceError, MotionError, ParameterError
 from offline.fileio import atomic_output
 from offline.motion.body import BodyFrames, body_frames, map_skeleton
 from offline.motion.cleanup import Cleanup, clean_clip
@@ -123,8 +123,13 @@ class MotionDatabase:
         params: FeatureParams | None = None,
         cache_dir: str | os.PathLike[str] | None = None,
         progress: bool | None = None,
+        workers: int | None = None,
     ) -> MotionDatabase:
         """Analyse every clip under ``folder`` (recursively), using the cache where it can.
+
+        Clips not in the cache are analysed by a pool of ``workers`` processes (default:
+        every core), each writing its cache entry; the cache stays the single source, and
+        the library is the same, in the same order, whatever the number of workers.
 
         Parameters
         ----------
@@ -137,6 +142,9 @@ class MotionDatabase:
             cache only costs speed.
         progress : bool or None
             Show a progress bar; ``None``: only on a terminal.
+        workers : int >= 1 or None
+            Processes for the clips not in the cache; ``None``: ``os.cpu_count()``. One
+            clip to analyse, or ``workers=1``, runs here without a pool.
 
         Raises
         ------
@@ -159,23 +167,56 @@ class MotionDatabase:
         db = cls(folder=root, skipped=skipped)
         from tqdm import tqdm
 
-        bar = tqdm(
-            jobs, desc="analysing motions", unit="clip", disable=_no_bar(progress, len(jobs))
-        )
-        for rel, path, asf in bar:
+        if workers is not None and workers < 1:
+            raise ParameterError(f"workers={workers} must be at least 1")
+        # what the cache holds is loaded here; the rest is analysed, in a pool if it pays
+        results: list[ClipAnalysis | str | None] = [None] * len(jobs)
+        todo: list[int] = []
+        for i, (rel, path, asf) in enumerate(jobs):
             try:
-                clip, from_cache = _analyse_or_load(rel, path, asf, params, cache)
+                entry = _entry_path(rel, path, asf, params, cache)
             except DanceError as e:
-                db.skipped.append((rel, str(e)))
+                results[i] = str(e)
                 continue
-            except Exception as e:  # a bug in one file's analysis must not stop the library
-                db.skipped.append((rel, f"internal error: {type(e).__name__}: {e}"))
-                continue
-            db.clips.append(clip)
-            if from_cache:
-                db.cached += 1
+            if entry.is_file():
+                try:
+                    results[i] = _load_entry(entry, rel, entry.stem)
+                    db.cached += 1
+                    continue
+                except Exception:  # a damaged cache entry is re-made, never trusted
+                    pass
+            todo.append(i)
+        n_workers = min(len(todo), workers or os.cpu_count() or 1)
+        bar = tqdm(
+            total=len(todo),
+            desc="analysing motions",
+            unit="clip",
+            disable=_no_bar(progress, len(todo)),
+        )
+        with bar:
+            if n_workers <= 1:
+                for i in todo:
+                    results[i] = _analyse_job((*jobs[i], params, cache))
+                    bar.update(1)
             else:
-                db.analysed += 1
+                import multiprocessing
+                from concurrent.futures import ProcessPoolExecutor, as_completed
+
+                # spawn, not fork: the caller may hold a window, an audio stream, threads
+                ctx = multiprocessing.get_context("spawn")
+                with ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
+                    futures = {
+                        pool.submit(_analyse_job, (*jobs[i], params, cache)): i for i in todo
+                    }
+                    for fut in as_completed(futures):
+                        results[futures[fut]] = fut.result()
+                        bar.update(1)
+        for (rel, _, _), res in zip(jobs, results, strict=True):
+            if isinstance(res, ClipAnalysis):
+                db.clips.append(res)
+            else:
+                db.skipped.append((rel, str(res)))
+        db.analysed = sum(1 for i in todo if isinstance(results[i], ClipAnalysis))
         db.skipped.sort()
         db.seconds = time.perf_counter() - t0
         return db
@@ -323,6 +364,26 @@ def analyse_motion(
         raise MotionError(f"{motion.name}: {motion.n_frames} frames is too short to analyse")
     body = body_frames(motion, map_skeleton(motion.skeleton, name=motion.name))
     return body, motion_features(body, params)
+
+
+def _entry_path(rel: str, path: Path, asf: Path | None, params: FeatureParams, cache: Path) -> Path:
+    try:
+        key = _cache_key(path, asf, params)
+    except OSError as e:
+        raise MotionError(f"{rel}: cannot read it ({e.strerror or e})") from None
+    return cache / f"{key}.npz"
+
+
+def _analyse_job(job: tuple[str, Path, Path | None, FeatureParams, Path]) -> ClipAnalysis | str:
+    """One clip analysed and cached (in a worker process, or here): the analysis, or why
+    the clip is skipped."""
+    rel, path, asf, params, cache = job
+    try:
+        return _analyse_or_load(rel, path, asf, params, cache)[0]
+    except DanceError as e:
+        return str(e)
+    except Exception as e:  # a bug in one file's analysis must not stop the library
+        return f"internal error: {type(e).__name__}: {e}"
 
 
 def _analyse_or_load(
