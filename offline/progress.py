@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Mapping
 
-BAR_FORMAT = "{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}<{remaining}]"
+BAR_FORMAT = "{desc} {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]"
 
 
 class Stages:
@@ -49,12 +49,13 @@ class Stages:
             file=sys.stderr,
         )
         self._stage: str | None = None
+        self._desc = desc
         self._done = 0.0
 
     def start(self, name: str) -> None:
         """Stage ``name`` begins (the stages before it are done)."""
         self._stage = name
-        self._bar.set_postfix_str(name, refresh=False)
+        self._bar.set_description_str(f"{self._desc} ({name})", refresh=True)
         self._to(self._starts.get(name, self._done))
 
     def within(self, fraction: float) -> None:

@@ -384,14 +384,18 @@ def test_no_clip_plays_more_than_16_s_and_every_minute_has_6_moves(  # type: ign
     import offline.synthesis.synthesize as S
 
     assert long_music.duration_s > 90
-    dance = synthesize(long_music, library)
+    # the paper's free matching of every section (a repeated section dancing its first
+    # occurrence's moves again is the one exception to the minute rule: repeat="same")
+    dance = synthesize(long_music, library, repeat="free")
     longest, fewest = _runs_and_windows(dance, library)
     assert longest <= 16.0 + 1e-6 and fewest >= 6, (longest, fewest)
     assert dance.variety_bans > 0
+    again = synthesize(long_music, library)  # repeat="same": still no move on for 16 s
+    assert _runs_and_windows(again, library)[0] <= 16.0 + 1e-6
     # the same music without the variety rules breaks them: the test can tell
     monkeypatch.setattr(S, "MAX_RUN_S", 1e9)
     monkeypatch.setattr(S, "DISTINCT_PER_MIN", 0)
-    plain = synthesize(long_music, library)
+    plain = synthesize(long_music, library, repeat="free")
     longest0, fewest0 = _runs_and_windows(plain, library)
     assert longest0 > 16.0 or fewest0 < 6, (longest0, fewest0)
     # variety costs little of Eq. 25 (not nothing, and it may gain: a ban may loosen the

@@ -23,7 +23,10 @@ the pieces the section's first occurrence danced, fixed like pins, and the rest 
 again around them (``repeat="same"``, the default, as choreographers repeat a phrase's
 steps: ChoreoMaster's structure consistency); ``"mirror"`` dances them mirrored left for
 right (:func:`offline.motion.mirror.mirror_motion`); ``"free"`` matches every section
-afresh (the paper's way).
+afresh (the paper's way). The variety rules (:func:`_vary`) then act on the other slots
+only: a minute that holds a section and its repeat may show fewer than
+:data:`DISTINCT_PER_MIN` moves, which is the point of repeating it (a test song with
+repeated phrases: 3 moves in its fullest-repeated minute against 6 with ``"free"``).
 """
 
 from __future__ import annotations
