@@ -225,7 +225,7 @@ class Motion:
         A motion is immutable (its arrays are read-only), so the result is kept with it and
         later calls return copies of it; a dance's report, its facing, its floor and its
         BVH file each need it (a 60 s dance: 25 passes, 0.8 s, before). Not kept above
-        :data:`FK_KEEP` joint-frames (a 30-minute dance), where memory matters more.
+        :data:`FK_KEEP` joint-frames (a long dance), where memory matters more.
         """
         kept = self.__dict__.get("_fk")
         if kept is not None:
@@ -409,9 +409,10 @@ def mirror_pairs(names: Sequence[str]) -> list[tuple[str, str]]:
     return found
 
 
-FK_KEEP: int = 4_000_000
+FK_KEEP: int = 1_000_000
 """Largest motion (frames x joints) whose forward kinematics :meth:`Motion.global_transforms`
-keeps (about 220 MB of float64; a 20-minute dance of 31 joints at 60 fps)."""
+keeps (56 MB of float64; a 9-minute dance of 31 joints at 60 fps): a 30-minute dance keeping
+it peaked at 1.6 GB in ``dance synth``."""
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
