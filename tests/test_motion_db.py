@@ -265,3 +265,23 @@ def test_a_pool_of_workers_builds_the_same_library(tmp_path: Path) -> None:
     assert again.cached == 6 and again.analysed == 0
     with pytest.raises(ParameterError, match="workers=0"):
         MotionDatabase.build(lib, cache_dir=tmp_path / "c3", progress=False, workers=0)
+
+
+def test_a_pool_that_cannot_start_leaves_the_work_to_this_process(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import concurrent.futures
+    import shutil
+    from concurrent.futures.process import BrokenProcessPool
+
+    class Broken:
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            raise BrokenProcessPool("no worker could start")
+
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", Broken)
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    for name in sorted(p.name for p in MOTIONS.glob("*.bvh.gz"))[:3]:
+        shutil.copy(MOTIONS / name, lib / name)
+    db = MotionDatabase.build(lib, cache_dir=tmp_path / "c", progress=False, workers=2)
+    assert len(db.clips) == 3 and db.analysed == 3 and not db.skipped

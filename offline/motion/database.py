@@ -172,6 +172,7 @@ class MotionDatabase:
         # what the cache holds is loaded here; the rest is analysed, in a pool if it pays
         results: list[ClipAnalysis | str | None] = [None] * len(jobs)
         todo: list[int] = []
+        entries: dict[int, Path] = {}
         for i, (rel, path, asf) in enumerate(jobs):
             try:
                 entry = _entry_path(rel, path, asf, params, cache)
@@ -186,6 +187,7 @@ class MotionDatabase:
                 except Exception:  # a damaged cache entry is re-made, never trusted
                     pass
             todo.append(i)
+            entries[i] = entry
         n_workers = min(len(todo), workers or os.cpu_count() or 1)
         bar = tqdm(
             total=len(todo),
@@ -196,21 +198,31 @@ class MotionDatabase:
         with bar:
             if n_workers <= 1:
                 for i in todo:
-                    results[i] = _analyse_job((*jobs[i], params, cache))
+                    results[i] = _analyse_job((*jobs[i], params, entries[i]))
                     bar.update(1)
             else:
                 import multiprocessing
                 from concurrent.futures import ProcessPoolExecutor, as_completed
+                from concurrent.futures.process import BrokenProcessPool
 
                 # spawn, not fork: the caller may hold a window, an audio stream, threads
                 ctx = multiprocessing.get_context("spawn")
-                with ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
-                    futures = {
-                        pool.submit(_analyse_job, (*jobs[i], params, cache)): i for i in todo
-                    }
-                    for fut in as_completed(futures):
-                        results[futures[fut]] = fut.result()
-                        bar.update(1)
+                try:
+                    with ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
+                        futures = {
+                            pool.submit(_analyse_job, (*jobs[i], params, entries[i])): i
+                            for i in todo
+                        }
+                        for fut in as_completed(futures):
+                            results[futures[fut]] = fut.result()
+                            bar.update(1)
+                except (BrokenProcessPool, OSError):
+                    # no worker could start (a main module spawn cannot import, no processes
+                    # allowed): what is left is analysed here
+                    for i in todo:
+                        if results[i] is None:
+                            results[i] = _analyse_job((*jobs[i], params, entries[i]))
+                            bar.update(1)
         for (rel, _, _), res in zip(jobs, results, strict=True):
             if isinstance(res, ClipAnalysis):
                 db.clips.append(res)
@@ -375,44 +387,28 @@ def _entry_path(rel: str, path: Path, asf: Path | None, params: FeatureParams, c
 
 
 def _analyse_job(job: tuple[str, Path, Path | None, FeatureParams, Path]) -> ClipAnalysis | str:
-    """One clip analysed and cached (in a worker process, or here): the analysis, or why
-    the clip is skipped."""
-    rel, path, asf, params, cache = job
+    """One clip read, cleaned, analysed and saved to its cache ``entry`` (in a worker
+    process, or here): the analysis, or why the clip is skipped."""
+    rel, path, asf, params, entry = job
     try:
-        return _analyse_or_load(rel, path, asf, params, cache)[0]
+        motion = read_clip(path, asf)
+        motion = Motion(
+            motion.skeleton,
+            motion.fps,
+            motion.root_positions,
+            motion.rotations,
+            motion.translations,
+            name=rel,
+        )
+        motion, cleanup = clean_clip(motion)
+        body, feats = analyse_motion(motion, params)
+        clip = ClipAnalysis(rel, motion, body, feats, entry.stem, cleanup, _skating(motion))
+        _save_entry(entry, clip)
+        return clip
     except DanceError as e:
         return str(e)
     except Exception as e:  # a bug in one file's analysis must not stop the library
         return f"internal error: {type(e).__name__}: {e}"
-
-
-def _analyse_or_load(
-    rel: str, path: Path, asf: Path | None, params: FeatureParams, cache: Path
-) -> tuple[ClipAnalysis, bool]:
-    try:
-        key = _cache_key(path, asf, params)
-    except OSError as e:
-        raise MotionError(f"{rel}: cannot read it ({e.strerror or e})") from None
-    entry = cache / f"{key}.npz"
-    if entry.is_file():
-        try:
-            return _load_entry(entry, rel, key), True
-        except Exception:  # a damaged cache entry is re-made, never trusted
-            pass
-    motion = read_clip(path, asf)
-    motion = Motion(
-        motion.skeleton,
-        motion.fps,
-        motion.root_positions,
-        motion.rotations,
-        motion.translations,
-        name=rel,
-    )
-    motion, cleanup = clean_clip(motion)
-    body, feats = analyse_motion(motion, params)
-    clip = ClipAnalysis(rel, motion, body, feats, key, cleanup, _skating(motion))
-    _save_entry(entry, clip)
-    return clip, False
 
 
 def _skating(motion: Motion) -> float:
