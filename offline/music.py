@@ -142,11 +142,15 @@ def analyze_signal(
     source: str = "<array>",
     timings: dict[str, float] | None = None,
     progress: Stages | None = None,
+    keep_matrices: bool = False,
 ) -> MusicAnalysis:
     """Analyse a mono signal already at the analysis rate (see :func:`analyze_music`).
 
     ``progress`` (:class:`offline.progress.Stages` over :data:`ANALYSIS_STAGES`) is told
-    each stage as it starts, and how far the CQT is.
+    each stage as it starts, and how far the CQT is. ``keep_matrices`` keeps the
+    structure's (U, U) matrices in ``structure`` (see
+    :func:`offline.structure.analyze_structure`); without them a long piece is analysed
+    in far less memory, and a plot computes them again.
 
     Raises
     ------
@@ -186,7 +190,9 @@ def analyze_signal(
 
     if progress is not None:
         progress.start("structure")
-    st = structure.analyze_structure(X, beats_s, fps=fps, duration_s=duration_s)
+    st = structure.analyze_structure(
+        X, beats_s, fps=fps, duration_s=duration_s, keep_matrices=keep_matrices
+    )
     t3 = time.perf_counter()
     if progress is not None:
         progress.start("intensity")

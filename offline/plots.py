@@ -16,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
+from offline import structure
 from offline.errors import ParameterError
 from offline.fileio import atomic_output, check_output_path
 from offline.motion.database import ClipAnalysis, MotionDatabase
@@ -72,7 +73,15 @@ def _heading(analysis: MusicAnalysis, title: str | None) -> str:
 
 
 def _build_figure(analysis: MusicAnalysis, title: str | None) -> Figure:
-    st = analysis.structure
+    st = structure.with_matrices(
+        analysis.structure,
+        analysis.cqt,
+        analysis.beats_s,
+        fps=analysis.sample_rate / analysis.hop_length,
+        duration_s=analysis.duration_s,
+    )
+    assert st.similarity is not None and st.time_lag is not None
+    assert st.time_lag_clean is not None and st.line_mask is not None
     bounds = np.asarray(st.unit_bounds_s, dtype=np.float64)
     duration = float(analysis.duration_s)
 

@@ -140,38 +140,63 @@ def distance_matrix(F: np.ndarray, *, context: int = CONTEXT_UNITS) -> np.ndarra
         dv = np.abs(F[start:stop, None, :] - F[None, :, :])  # Eq. 12, (rows, U, K)
         D0[start:stop] = np.einsum("abk,abk->ab", dv @ M, dv)  # Eq. 11 and 13
     if context <= 0 or n_units < 2:
-        return np.maximum(D0, 0.0)
-    # Eq. 15: mean over k = -N_r .. N_r - 1 of D0(i + k, j + k), along diagonals.
+        return np.maximum(D0, 0.0, out=D0)
+    # Eq. 15: mean over k = -N_r .. N_r - 1 of D0(i + k, j + k), along diagonals, summed
+    # in place (two (U, U) arrays at most: a 30-minute piece has 3,600 beats).
     total = np.zeros_like(D0)
-    count = np.zeros_like(D0)
     for k in range(-context, context):
-        shifted = np.full_like(D0, np.nan)
         src_lo, src_hi = max(0, k), min(n_units, n_units + k)
         dst_lo, dst_hi = src_lo - k, src_hi - k
-        shifted[dst_lo:dst_hi, dst_lo:dst_hi] = D0[src_lo:src_hi, src_lo:src_hi]
-        ok = ~np.isnan(shifted)
-        total[ok] += shifted[ok]
-        count[ok] += 1
-    return np.maximum(total / np.maximum(count, 1), 0.0)
+        total[dst_lo:dst_hi, dst_lo:dst_hi] += D0[src_lo:src_hi, src_lo:src_hi]
+    del D0
+    # the number of neighbours that exist: k >= -min(i, j) and k <= U - 1 - max(i, j)
+    idx = np.arange(n_units)
+    rows = max(1, 2**20 // n_units)
+    for start in range(0, n_units, rows):
+        i = idx[start : start + rows, None]
+        lo = np.maximum(-context, -np.minimum(i, idx[None, :]))
+        hi = np.minimum(context - 1, n_units - 1 - np.maximum(i, idx[None, :]))
+        total[start : start + rows] /= np.maximum(hi - lo + 1, 1)
+    return np.maximum(total, 0.0, out=total)
 
 
-def similarity(D: np.ndarray, *, offset: float = SIMILARITY_OFFSET) -> np.ndarray:
+def similarity(
+    D: np.ndarray, *, offset: float = SIMILARITY_OFFSET, overwrite: bool = False
+) -> np.ndarray:
     """``S = 1 / D`` (§5.2) on the distance relative to its median, kept finite.
 
     ``S = 1 / (D / median(D) + offset)``: dividing by the median off-diagonal distance
     makes the scale independent of the piece (a typical unrelated pair has ``S`` near 1);
     the offset keeps identical passages (``D = 0``) at ``1 / offset`` instead of infinity.
+    ``D`` is symmetric, so the median of the pairs above the diagonal is the median of
+    all off-diagonal ones.
+
+    Parameters
+    ----------
+    D : np.ndarray [shape=(U, U)]
+        Eq. 15, symmetric.
+    overwrite : bool
+        Compute ``S`` in the memory of ``D`` (a float64 ``D`` is then destroyed).
 
     Returns
     -------
     S : np.ndarray [shape=(U, U)], float64, in ``(0, 1 / offset]``
     """
     D = np.asarray(D, dtype=np.float64)
-    off = D[~np.eye(D.shape[0], dtype=bool)]
-    med = float(np.median(off)) if off.size else 0.0
+    n = D.shape[0]
+    upper = np.empty(n * (n - 1) // 2)
+    at = 0
+    for i in range(n - 1):
+        upper[at : at + n - 1 - i] = D[i, i + 1 :]
+        at += n - 1 - i
+    med = float(np.median(upper, overwrite_input=True)) if upper.size else 0.0
+    del upper
     if med <= 0:
         med = float(D.max()) if D.size and D.max() > 0 else 1.0
-    return 1.0 / (D / med + offset)
+    S = D if overwrite else D.copy()
+    S /= med
+    S += offset
+    return np.reciprocal(S, out=S)
 
 
 def time_lag(S: np.ndarray) -> np.ndarray:
@@ -186,9 +211,8 @@ def time_lag(S: np.ndarray) -> np.ndarray:
     """
     n = S.shape[0]
     T = np.full((n, n), np.nan)
-    i = np.arange(n)
-    for lag in range(n):
-        T[: n - lag, lag] = S[i[: n - lag], i[: n - lag] + lag]
+    for i in range(n):
+        T[i, : n - i] = S[i, i:]
     return T
 
 
@@ -206,21 +230,27 @@ class Phrase:
         return self.stop - self.start
 
 
-def clean_time_lag(T: np.ndarray, *, min_phrase: int = MIN_PHRASE_UNITS) -> np.ndarray:
+def clean_time_lag(
+    T: np.ndarray, *, min_phrase: int = MIN_PHRASE_UNITS, overwrite: bool = False
+) -> np.ndarray:
     """Erosion then dilation along time (§5.2): the lines of the time-lag matrix made clear.
 
     A grey erosion with a line of ``min_phrase`` units along time keeps, at each place,
     the weakest similarity of the passage around it, so only passages similar all along
     survive; the dilation that follows gives the survivors back their length. Lines
     shorter than ``min_phrase`` disappear. Invalid entries (past the end) count as 0.
+    With ``overwrite`` a float64 ``T`` is used as working memory (and destroyed).
 
     Returns
     -------
     np.ndarray [shape=(U, U)], float64, NaN-free
     """
-    R = np.nan_to_num(np.asarray(T, dtype=np.float64), nan=0.0)
+    T = np.asarray(T, dtype=np.float64)
+    R = np.nan_to_num(T, nan=0.0, copy=not overwrite)
     size = (max(1, min_phrase), 1)
-    return grey_dilation(grey_erosion(R, size=size, mode="constant", cval=0.0), size=size)
+    eroded = grey_erosion(R, size=size, mode="constant", cval=0.0)
+    grey_dilation(eroded, size=size, output=R)
+    return R
 
 
 def repeated_phrases(
@@ -249,11 +279,11 @@ def repeated_phrases(
     mask = T_clean >= 1.0 / (line_distance + offset)
     mask[:, :min_phrase] = False
     strength = np.where(mask, T_clean, 0.0)
-    left = np.zeros_like(strength)
-    right = np.zeros_like(strength)
-    left[:, 1:] = strength[:, :-1]
-    right[:, :-1] = strength[:, 1:]
-    ridge = mask & (strength >= left) & (strength >= right)
+    # a ridge across lags: at least as strong as both neighbouring lags (0 past the edges)
+    ridge = mask.copy()  # S > 0, so every entry is at least the 0 past the edges
+    ridge[:, 1:] &= strength[:, 1:] >= strength[:, :-1]
+    ridge[:, :-1] &= strength[:, :-1] >= strength[:, 1:]
+    del strength
     phrases: list[Phrase] = []
     for lag in range(min_phrase, n):
         col = ridge[: n - lag, lag]
@@ -461,9 +491,11 @@ class Structure:
     ----------
     unit_bounds_s : np.ndarray [shape=(U + 1,)] [s]
         Start of each unit (a beat) and the end of the last.
-    distance, similarity, time_lag, time_lag_clean : np.ndarray [shape=(U, U)]
-        Eq. 15, ``1 / D``, Eq. 16, and Eq. 16 after erosion and dilation.
-    line_mask : np.ndarray [shape=(U, U)], bool
+    distance, similarity, time_lag, time_lag_clean : np.ndarray [shape=(U, U)] or None
+        Eq. 15, ``1 / D``, Eq. 16, and Eq. 16 after erosion and dilation; ``None`` unless
+        :func:`analyze_structure` was asked to keep them (five of them are 500 MB for a
+        30-minute piece; :func:`with_matrices` computes them again for a plot).
+    line_mask : np.ndarray [shape=(U, U)], bool, or None
         The thresholded time-lag matrix.
     phrases : list of Phrase
         Repeated phrases, in units.
@@ -476,11 +508,11 @@ class Structure:
     """
 
     unit_bounds_s: np.ndarray
-    distance: np.ndarray
-    similarity: np.ndarray
-    time_lag: np.ndarray
-    time_lag_clean: np.ndarray
-    line_mask: np.ndarray
+    distance: np.ndarray | None
+    similarity: np.ndarray | None
+    time_lag: np.ndarray | None
+    time_lag_clean: np.ndarray | None
+    line_mask: np.ndarray | None
     phrases: list[Phrase] = field(default_factory=list)
     segments: list[tuple[float, float, str]] = field(default_factory=list)
     sections: list[tuple[float, float, str]] = field(default_factory=list)
@@ -530,6 +562,7 @@ def analyze_structure(
     min_phrase: int = MIN_PHRASE_UNITS,
     min_segment: int = MIN_SEGMENT_UNITS,
     max_segment: int = MAX_SEGMENT_UNITS,
+    keep_matrices: bool = True,
 ) -> Structure:
     """Repeated phrases and music segments of a piece (§5.2).
 
@@ -544,6 +577,10 @@ def analyze_structure(
     duration_s : float > 0 [s]
     context, min_phrase, min_segment, max_segment : int [units]
         N_r of Eq. 15 and the constants of the same names.
+    keep_matrices : bool
+        Keep the (U, U) matrices in the result (for a plot). Without them the chain
+        works in place, with at most two (U, U) float arrays alive (about 200 MB for a
+        30-minute piece instead of 700 MB); the phrases and segments are the same.
 
     Returns
     -------
@@ -554,10 +591,15 @@ def analyze_structure(
     bounds = unit_boundaries(beats_s, duration_s, fps=fps, n_frames=X.shape[0])
     F = sync_features(X, bounds)
     D = distance_matrix(F, context=context)
-    S = similarity(D)
+    S = similarity(D, overwrite=not keep_matrices)  # without keeping: in D's memory
     T = time_lag(S)
-    T_clean = clean_time_lag(T, min_phrase=min_phrase)
+    kept: tuple[np.ndarray | None, ...] = (D, S, T) if keep_matrices else (None, None, None)
+    del D, S
+    T_clean = clean_time_lag(T, min_phrase=min_phrase, overwrite=not keep_matrices)
+    del T
     phrases, mask = repeated_phrases(T_clean, min_phrase=min_phrase)
+    kept_clean = (T_clean, mask) if keep_matrices else (None, None)
+    del T_clean
     n = F.shape[0]
     sec_units, sec_labels = sections_from_phrases(phrases, mask, n, min_phrase=min_phrase)
     if n >= 2 * min_segment:
@@ -582,12 +624,28 @@ def analyze_structure(
     sections = in_seconds(sec_units, sec_labels)
     return Structure(
         unit_bounds_s=bounds_s,
-        distance=D,
-        similarity=S,
-        time_lag=T,
-        time_lag_clean=T_clean,
-        line_mask=mask,
+        distance=kept[0],
+        similarity=kept[1],
+        time_lag=kept[2],
+        time_lag_clean=kept_clean[0],
+        line_mask=kept_clean[1],
         phrases=phrases,
         segments=segments,
         sections=sections,
     )
+
+
+def with_matrices(
+    st: Structure, X: np.ndarray, beats_s: np.ndarray, *, fps: float, duration_s: float
+) -> Structure:
+    """``st`` itself if it kept its (U, U) matrices, else the same analysis run again keeping them.
+
+    Parameters
+    ----------
+    st : Structure
+    X, beats_s, fps, duration_s
+        What ``st`` was computed from (:func:`analyze_structure`).
+    """
+    if st.similarity is not None:
+        return st
+    return analyze_structure(X, beats_s, fps=fps, duration_s=duration_s, keep_matrices=True)

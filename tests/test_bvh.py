@@ -377,6 +377,32 @@ def test_on_floor_counts_end_sites() -> None:
     assert moved.positions()[0, 0, 1] == pytest.approx(0.5, abs=1e-6)
 
 
+def test_a_long_motion_is_written_in_pieces_as_one_text(
+    tmp_path: Path, rng: np.random.Generator
+) -> None:
+    """Frames go to the file block by block, and the floor is found block by block: the
+    file is still exactly ``format_bvh``'s text, and the floor the lowest point of all."""
+    m = read_bvh(DATA / "turn.bvh")
+    n = 2 * bvh.ROWS_PER_PIECE + 37
+    root = np.c_[np.zeros(n), 1.0 + 0.3 * np.sin(np.arange(n) / 50.0), np.zeros(n)]
+    rot = np.tile(m.rotations[:1], (n, 1, 1))
+    rot[:, 1] = Rotation.from_euler("z", rng.uniform(-180, 180, (n, 1)), degrees=True).as_quat()
+    long = Motion(m.skeleton, 60.0, root, rot, name="long")
+    write_bvh(long, tmp_path / "long.bvh", on_floor=True)
+    text = (tmp_path / "long.bvh").read_text()
+    assert text == format_bvh(long, on_floor=True)
+    back = read_bvh(tmp_path / "long.bvh")
+    assert back.n_frames == n
+    pos, ends = back.positions(), back.end_site_positions()
+    lowest = min(pos[..., 1].min(), *(p[:, 1].min() for p in ends.values()))
+    assert abs(lowest) < 1e-6
+    whole = min(
+        long.positions()[..., 1].min(), *(p[:, 1].min() for p in long.end_site_positions().values())
+    )
+    assert bvh.lowest_point_y(long, frames_per_block=100) == pytest.approx(whole, abs=1e-12)
+    np.testing.assert_allclose(back.positions(), long.positions() - [0, whole, 0], atol=1e-5)
+
+
 def test_joint_without_children_or_end_site_and_zero_channels(tmp_path: Path) -> None:
     text = TURN.replace(
         "    End Site\n    {\n      OFFSET 0.5 0.0 0.0\n    }\n",

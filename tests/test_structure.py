@@ -138,3 +138,23 @@ def test_sections_are_the_phrases_a_listener_hears(form: str, bpm: float) -> Non
     assert {round(a, 6) for a, _, _ in st.sections} <= cuts
     seg = np.array([b - a for a, b, _ in st.segments[:-1]])
     assert np.all(seg <= 20 * 60.0 / bpm + 1e-6)
+
+
+def test_the_matrices_are_kept_only_when_asked_and_change_nothing() -> None:
+    """Without ``keep_matrices`` the chain runs in place (a long piece in bounded memory):
+    the same phrases, segments and sections; a plot computes the matrices again."""
+    y, _, _, _ = phrase_piece("ABAB", bpm=120.0, sr=SR, rng=np.random.default_rng(4))
+    lean = analyze_signal(y, sr=SR)
+    kept = analyze_signal(y, sr=SR, keep_matrices=True)
+    a, b = lean.structure, kept.structure
+    assert a.similarity is None and a.distance is None and a.line_mask is None
+    assert b.similarity is not None and b.line_mask is not None
+    assert (a.phrases, a.segments, a.sections) == (b.phrases, b.segments, b.sections)
+    assert a.phrases  # the piece repeats: something to compare
+    again = S.with_matrices(
+        a, lean.cqt, lean.beats_s, fps=lean.sample_rate / lean.hop_length,
+        duration_s=lean.duration_s,
+    )  # fmt: skip
+    for name in ("distance", "similarity", "time_lag", "time_lag_clean", "line_mask"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(b, name))
+    assert S.with_matrices(b, lean.cqt, lean.beats_s, fps=1.0, duration_s=1.0) is b

@@ -40,6 +40,7 @@ from __future__ import annotations
 import itertools
 import os
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from decimal import Decimal, InvalidOperation
 
@@ -579,15 +580,48 @@ def write_bvh(
     ParameterError
         ``precision`` out of range, or the output folder missing or not writable.
     """
-    text = format_bvh(motion, on_floor=on_floor, precision=precision)
-    with atomic_output(path, what="BVH file") as tmp:
-        tmp.write_text(text, encoding="utf-8", newline="\n")
+    pieces = _bvh_text(motion, on_floor=on_floor, precision=precision)
+    first = next(pieces)  # the motion is checked before the file is opened
+    with (
+        atomic_output(path, what="BVH file") as tmp,
+        open(tmp, "w", encoding="utf-8", newline="\n") as f,
+    ):
+        f.write(first)
+        for piece in pieces:
+            f.write(piece)
 
 
 def format_bvh(
     motion: Motion, *, on_floor: bool = False, precision: int = DEFAULT_PRECISION
 ) -> str:
     """The text :func:`write_bvh` writes (same arguments)."""
+    return "".join(_bvh_text(motion, on_floor=on_floor, precision=precision))
+
+
+ROWS_PER_PIECE: int = 2048
+"""Frames formatted at a time: a long dance is written without its whole text in memory."""
+
+
+def lowest_point_y(motion: Motion, *, frames_per_block: int = 8192) -> float:
+    """The lowest height any joint or End Site reaches over the whole motion [m].
+
+    Forward kinematics runs on blocks of frames, so a long dance needs little memory.
+    """
+    lowest = np.inf
+    for start in range(0, motion.n_frames, frames_per_block):
+        block = motion.cut(start, min(motion.n_frames, start + frames_per_block))
+        transforms = block.global_transforms()
+        lowest = min(lowest, float(transforms[1][..., 1].min()))
+        for p in block.end_site_positions(transforms).values():
+            lowest = min(lowest, float(p[:, 1].min()))
+    return float(lowest)
+
+
+def _bvh_text(motion: Motion, *, on_floor: bool, precision: int) -> Iterator[str]:
+    """The BVH text in pieces: the hierarchy and header first, then blocks of frames.
+
+    Everything that can fail is checked before the first piece is given out.
+    """
     if isinstance(precision, bool) or not isinstance(precision, int) or not 1 <= precision <= 12:
         raise ParameterError(f"precision={precision!r} must be a whole number of digits in [1, 12]")
     sk = motion.skeleton
@@ -600,10 +634,7 @@ def format_bvh(
             )
     local = motion.local_translations()
     if on_floor:
-        transforms = motion.global_transforms()
-        heights = [transforms[1][..., 1].reshape(-1)]
-        heights += [p[:, 1] for p in motion.end_site_positions(transforms).values()]
-        local[:, 0, 1] -= float(np.min(np.concatenate(heights)))
+        local[:, 0, 1] -= lowest_point_y(motion)
     tol = max(1e-9, 0.5 * 10.0**-precision)
     columns: dict[int, np.ndarray] = {}
     written_offsets = sk.offsets.copy()
@@ -655,14 +686,15 @@ def format_bvh(
 
     emit(0, 0)
     out += ["MOTION", f"Frames: {motion.n_frames}", f"Frame Time: {_format_frame_time(motion.fps)}"]
+    del local
     data = np.concatenate([columns[j] for j in order], axis=1)
+    del columns
     data[np.abs(data) < 0.5 * 10.0**-precision] = 0.0  # no "-0.000000"
-    if data.shape[1]:
-        row_fmt = " ".join([f"%.{precision}f"] * data.shape[1])
-        out += [row_fmt % tuple(row) for row in data.tolist()]
-    else:
-        out += [""] * motion.n_frames
-    return "\n".join(out) + "\n"
+    yield "\n".join(out) + "\n"
+    row_fmt = " ".join([f"%.{precision}f"] * data.shape[1])
+    for start in range(0, motion.n_frames, ROWS_PER_PIECE):
+        rows = data[start : start + ROWS_PER_PIECE].tolist()
+        yield "".join(row_fmt % tuple(row) + "\n" for row in rows)
 
 
 def _clean(x: float, precision: int) -> float:
@@ -681,7 +713,10 @@ def _fill_angles(motion: Motion, columns: dict[int, np.ndarray], label: str) -> 
             # scipy warns at gimbal lock; it then sets the third angle to 0 and the
             # angles still give the same rotation, which is all a BVH needs.
             warnings.simplefilter("ignore", UserWarning)
-            euler = quat_to_euler(motion.rotations[:, joints], order)  # (T, Jg, 3)
+            euler = np.empty((motion.n_frames, len(joints), 3))  # (T, Jg, 3)
+            for start in range(0, motion.n_frames, 8192):  # frame by frame: in blocks
+                stop = min(motion.n_frames, start + 8192)
+                euler[start:stop] = quat_to_euler(motion.rotations[start:stop, joints], order)
         euler = np.unwrap(euler, period=360.0, axis=0)
         for g, j in enumerate(joints):
             chans = sk.channels[j]
