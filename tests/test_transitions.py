@@ -205,6 +205,29 @@ def test_a_seam_between_two_stops_stays_a_stop() -> None:
     assert elbow_angle_deg(out)[s] == pytest.approx(70, abs=1.0)
 
 
+def test_a_fast_side_does_not_swing_the_blend() -> None:
+    """One side turns fast up to the seam, the other is held: the blend takes out the
+    velocity jump near the seam only. Carried over the whole window, the jump's velocity
+    and acceleration terms swung the limb far past both pieces (a salsa seam moved a foot
+    at 10 m/s where neither clip moved it faster than 1 m/s)."""
+    n = 90
+    t = np.arange(n) / FPS
+    spin = 20 + 600 * (t - t[-1])  # degrees: 600 deg/s into the seam
+    base = still_motion(cmu_like_skeleton(), n, fps=FPS)
+    a = with_joint_rotation(base, "lForeArm", Rotation.from_euler("y", spin[:, None], degrees=True))
+    b = posed(n, lForeArm=("y", 30))
+    out, seams = join_pieces([a, b], blend_s=0.25)
+    s = int(seams[0])
+    speed = np.abs(np.diff(elbow_angle_deg(out))) * FPS  # degrees / s
+    # the fast side is slowed into the seam, not sped up much past its own 600 deg/s
+    assert speed[s - 30 : s + 30].max() < 750  # 855 with the terms over the window
+    # after the seam the incoming, held side comes to rest within the fade
+    late = round((transitions.DERIV_FADE_S + 0.02) * FPS)
+    assert speed[s + late : s + 30].max() < 60
+    ang = elbow_angle_deg(out)
+    assert ang[s:].max() < 35  # no swing past the held 30 degrees (47.6 before)
+
+
 def test_long_way_round_is_avoided() -> None:
     # 170 -> -170 degrees is a 20 degree turn, not 340
     a, b = posed(60, lShldr=("z", 170)), posed(60, lShldr=("z", -170))

@@ -93,6 +93,13 @@ SEAM_SMOOTH_S = 0.1
 """Each side of the seam that the final short quintic replaces [s] (at most the window)."""
 
 JUMP_FIT_S = 0.06
+DERIV_FADE_S = 0.1
+"""The velocity and acceleration parts of a seam's jump fade out over at most this [s]
+(:func:`seam_offsets`); the value part over the whole window. Over a 0.25 s window the
+terms ``J1 t + J2 t^2 / 2`` grew far past the jump they cancel: a shin turning fast at one
+side of the seam made the blend swing the foot at 10-11 m/s where neither clip moved it
+faster than 1 m/s (CMU salsa, benchmarks/synthesis.py). Any fade with ``g(0) = 1`` and
+zero slope and curvature at 0 keeps the sum C2 at the seam."""
 """Each side of the seam over which its jump is fitted (:func:`_seam_jump`) [s]."""
 
 DERIV_HALF_WIDTH_S = 0.03
@@ -380,14 +387,22 @@ def seam_offsets(
     t = np.asarray(t_s, dtype=np.float64)
     shape = (-1,) + (1,) * j0.ndim
     tt = t.reshape(shape)
-    value = j0 + j1 * tt + 0.5 * j2 * tt * tt
-    g = np.zeros(t.shape)
-    before, after = t < 0, t >= 0
-    if before_s > 0:
-        g[before] = share_before * (1.0 - _min_jerk(-t[before] / before_s))
-    if after_s > 0:
-        g[after] = (share_before - 1.0) * (1.0 - _min_jerk(t[after] / after_s))
-    return g.reshape(shape) * value
+
+    def fade(before: float, after: float) -> np.ndarray:
+        g = np.zeros(t.shape)
+        b, a = t < 0, t >= 0
+        if before > 0:
+            g[b] = share_before * (1.0 - _min_jerk(-t[b] / before))
+        if after > 0:
+            g[a] = (share_before - 1.0) * (1.0 - _min_jerk(t[a] / after))
+        return g.reshape(shape)
+
+    g0 = fade(before_s, after_s)
+    short_before, short_after = min(before_s, DERIV_FADE_S), min(after_s, DERIV_FADE_S)
+    g1 = g0 if (short_before, short_after) == (before_s, after_s) else fade(
+        short_before, short_after
+    )
+    return g0 * j0 + g1 * (j1 * tt + 0.5 * j2 * tt * tt)
 
 
 def seam_jump(
