@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from offline.metrics import foot_points
+from offline.metrics import foot_points, foot_skating_ratio
 from offline.motion.bvh import read_bvh
 from offline.motion.cleanup import (
     GLITCH_MIN_M_S,
@@ -16,6 +16,7 @@ from offline.motion.cleanup import (
     frame_speeds,
     glitch_frames,
     lift_above_floor,
+    plant_feet,
 )
 from offline.motion.database import MotionDatabase
 from tests.cli_helpers import ROOT
@@ -115,3 +116,32 @@ def test_the_salsa_takes_lose_their_glitches_and_share_a_floor(tmp_path: Path) -
     np.testing.assert_allclose(
         again.clips[3].motion.root_positions, db.clips[3].motion.root_positions
     )
+
+
+def _slid(clip, speed_m_s: float, lift_m: float = 0.0):  # type: ignore[no-untyped-def]
+    """``clip`` with its whole body carried sideways at ``speed_m_s`` (feet skating)."""
+    root = clip.root_positions.copy()
+    root[:, 0] += speed_m_s * clip.times_s
+    root[:, 1] += lift_m
+    return clip._with(root_positions=root)
+
+
+def test_a_sliding_standing_foot_is_held(clip) -> None:  # type: ignore[no-untyped-def]
+    """The whole body carried at 1 m/s: every foot on the floor skates. Planting takes the
+    slide out of the root; the posture and the height stay as they were."""
+    slid = _slid(clip, 1.0)
+    assert foot_skating_ratio(slid) > 0.5
+    held = plant_feet(slid)
+    # no more than the clip skated before it was carried (its own gliding steps)
+    assert foot_skating_ratio(held) <= foot_skating_ratio(clip) + 0.01
+    np.testing.assert_allclose(held.rotations, slid.rotations, atol=1e-12)
+    np.testing.assert_array_equal(held.root_positions[:, 1], slid.root_positions[:, 1])
+    # the root's path stays smooth: no step larger than the clip's own plus the slide
+    step = np.linalg.norm(np.diff(held.root_positions, axis=0), axis=1) * clip.fps
+    own = np.linalg.norm(np.diff(clip.root_positions, axis=0), axis=1) * clip.fps
+    assert step.max() < own.max() + 1.0
+
+
+def test_a_body_in_the_air_is_not_planted(clip) -> None:  # type: ignore[no-untyped-def]
+    flying = _slid(clip, 1.0, lift_m=0.5)
+    np.testing.assert_array_equal(plant_feet(flying).root_positions, flying.root_positions)

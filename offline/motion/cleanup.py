@@ -193,3 +193,82 @@ def lift_above_floor(motion: Motion, floor_m: float = 0.0) -> Motion:
     root = motion.root_positions.copy()
     root[:, 1] += np.maximum(lift, deficit)
     return motion._with(root_positions=root)
+
+
+PLANT_HEIGHT_M: float = 0.05
+"""A foot whose lowest point (ankle or toe) is within this of the floor bears weight [m]:
+fully up to half of it, fading to none at it (the contact test of
+:func:`offline.metrics.foot_skating`)."""
+PLANT_FREE_M_S: float = 0.0
+"""A foot bearing weight may slide this fast without correction [m/s]; only what is faster
+is taken out (a pivot on the ball of the foot keeps its toe still and needs no allowance).
+Measured on the 10 pieces with the CMU salsa library (share of frames with a foot sliding
+faster than 0.75 m/s within 5 cm of the floor, the source clips 0.358): uncorrected 0.421;
+0.4 m/s: 0.384; 0.2 m/s: 0.364; 0: 0.355."""
+PLANT_SOFT_M: float = 0.02
+"""The weight passes from one foot to the other as their heights cross, over about this
+height difference [m]."""
+PLANT_SMOOTH_S: float = 0.03
+"""The correction's velocity is smoothed by a Gaussian of this width [s], so the root's
+path stays smooth where the correction starts and stops."""
+
+
+def plant_feet(motion: Motion, floor_m: float = 0.0) -> Motion:
+    """``motion`` with the root moved so that a foot on the floor does not slide.
+
+    Joining clips (the blend of two postures at a seam), turning the dance towards the
+    audience and the time warp all move the feet in ways no capture did; a standing foot
+    slides. Here the root's horizontal path is corrected, frame by frame: the weight-bearing
+    foot is the lower one (shares by a logistic of the height difference,
+    :data:`PLANT_SOFT_M`), bearing weight while its lowest point is near the floor
+    (:data:`PLANT_HEIGHT_M`); whatever of that point's horizontal velocity exceeds
+    :data:`PLANT_FREE_M_S` is subtracted from the root's velocity (smoothed over
+    :data:`PLANT_SMOOTH_S`, then integrated), so the whole body moves with the standing
+    foot held. The posture is never changed (no IK: the knee jerks of
+    :data:`offline.synthesis.transitions.PIN_FEET`), nor the height; in the air, nothing
+    is corrected, and a foot that slides slowly keeps its slide. The correction is a
+    running sum: the dancer ends a little elsewhere on the floor than uncorrected.
+
+    Parameters
+    ----------
+    motion : Motion
+        y up, metres.
+    floor_m : float [m]
+        Height of the floor.
+
+    Returns
+    -------
+    Motion
+        Same skeleton, frames and rotations; a rig without recognisable feet unchanged.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    from offline.metrics import foot_points
+
+    if motion.n_frames < 3:
+        return motion
+    try:
+        feet = foot_points(motion)  # (2 feet, 2 points, T, 3)
+    except (DanceError, KeyError):
+        return motion
+    dt = 1.0 / motion.fps
+    heights = feet[..., 1]
+    lowest = np.argmin(heights, axis=1)  # (2, T): the point that touches
+    low_h = np.min(heights, axis=1)
+    vel = np.gradient(feet[..., [0, 2]], dt, axis=2)  # (2, 2, T, 2) horizontal
+    v_low = np.take_along_axis(vel, lowest[:, None, :, None], axis=1)[:, 0]  # (2, T, 2)
+    near = np.clip((floor_m + PLANT_HEIGHT_M - low_h) / (0.5 * PLANT_HEIGHT_M), 0.0, 1.0)
+    near = near * near * (3.0 - 2.0 * near)  # smoothstep
+    z = np.clip((low_h[0] - low_h[1]) / PLANT_SOFT_M, -50.0, 50.0)
+    left = 1.0 / (1.0 + np.exp(z))  # the left foot's share: 1 when it is the lower
+    weight = near * np.stack([left, 1.0 - left])  # (2, T)
+    speed = np.linalg.norm(v_low, axis=-1)
+    excess = v_low * np.maximum(0.0, 1.0 - PLANT_FREE_M_S / np.maximum(speed, 1e-9))[..., None]
+    dv = -(weight[..., None] * excess).sum(axis=0)  # (T, 2) [m/s]
+    sigma = PLANT_SMOOTH_S * motion.fps
+    if sigma > 0.3:
+        dv = gaussian_filter1d(dv, sigma, axis=0, mode="nearest")
+    offset = np.concatenate([np.zeros((1, 2)), np.cumsum(0.5 * (dv[1:] + dv[:-1]) * dt, axis=0)])
+    root = motion.root_positions.copy()
+    root[:, [0, 2]] += offset
+    return motion._with(root_positions=root)

@@ -41,7 +41,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
 from offline.errors import DanceError
-from offline.motion.cleanup import lift_above_floor
+from offline.motion.cleanup import lift_above_floor, plant_feet
 from offline.motion.database import MotionDatabase, move_name
 from offline.motion.mirror import mirror_motion
 from offline.motion.skeleton import Motion
@@ -696,6 +696,7 @@ def synthesize(
     )
     motion = face_front(motion)  # towards the audience (offline.synthesis.facing)
     motion = lift_above_floor(motion)  # no foot under the floor (clips stand at 0)
+    motion = plant_feet(motion)  # a standing foot does not slide (offline.motion.cleanup)
     timings["transitions"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return Dance(motion, slots, chosen, seams, result.coefficient, used, timings, bans)
