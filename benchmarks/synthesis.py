@@ -198,7 +198,8 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
         ]
     )
     p99, src_max = float(np.percentile(src, 99)), float(src.max())
-    rows, checks = [], {"floor": 0, "seam": 0, "seam99": 0, "still": 0, "stand": 0}
+    names = ("floor", "seam", "seam99", "rest", "skate", "still", "stand")
+    rows, checks = [], {k: 0 for k in names}
     pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     tmp = Path(tempfile.mkdtemp(prefix="dance-bench-bvh-"))
     try:
@@ -220,6 +221,8 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                 near |= np.abs(t - s_) <= 0.25
             seam_max = float(step[near].max()) if near.any() else 0.0
             seam_p99 = float(np.percentile(step[near], 99)) if near.any() else 0.0
+            rest_p99 = float(np.percentile(step[~near], 99)) if (~near).any() else 0.0
+            skate = metrics.foot_skating_ratio(m)
             truth = np.loadtxt(path.with_suffix(".beats"), comments="#", ndmin=2)[:, 0]
             mb = metrics.motion_beats(m)
             align_true = metrics.beat_alignment(truth[truth >= 5.0], mb)
@@ -236,6 +239,8 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
             checks["floor"] += under == 0.0
             checks["seam"] += seam_max <= p99
             checks["seam99"] += seam_p99 <= p99
+            checks["rest"] += seam_p99 <= rest_p99
+            checks["skate"] += skate <= ours["source_foot_skating_ratio"]
             checks["still"] += bool(still < 0.03) if after.any() else True
             checks["stand"] += stands
             rows.append(
@@ -245,7 +250,10 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                     fmt(100 * float(lowest.min()), ".1f"),
                     fmt(100 * seam_max, ".1f"),
                     fmt(100 * seam_p99, ".1f"),
+                    fmt(100 * rest_p99, ".1f"),
                     fmt(100 * float(step.max()), ".1f"),
+                    fmt(skate),
+                    fmt(ours["source_foot_skating_ratio"]),
                     fmt(ours["beat_alignment_music_to_motion"]),
                     fmt(align_true),
                     fmt(m.duration_s - last, ".1f"),
@@ -264,7 +272,10 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                 "lowest cm",
                 "seam jump cm",
                 "seam p99 cm",
+                "rest p99 cm",
                 "max jump cm",
+                "skating",
+                "sources",
                 "align (ours)",
                 "align (annot)",
                 "tail s",
@@ -277,14 +288,19 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
     print(
         f"\nchecks met: no foot > 1 cm under the floor {checks['floor']}/{n}; seam jump <= the "
         f"sources' p99 ({100 * p99:.1f} cm per frame; their largest {100 * src_max:.1f}) "
-        f"{checks['seam']}/{n}, the seams' own p99 <= it {checks['seam99']}/{n}; still two "
+        f"{checks['seam']}/{n}, the seams' own p99 <= it {checks['seam99']}/{n}, <= the rest "
+        f"of the dance's p99 {checks['rest']}/{n}; foot skating <= the source clips' "
+        f"{checks['skate']}/{n}; still two "
         f"beats after the last {checks['still']}/{n}; the last pose stands {checks['stand']}/{n}"
     )
     print(
         "jump: the largest displacement of any joint between two frames (at seams: within 0.25 s\n"
-        "of one); align: music -> motion (sigma 50 ms, joint-speed motion beats), against our\n"
-        "tracker's beats (the report's) and against the annotated ones after 5 s; tail: music\n"
-        "after the last beat; still: the fastest frame (mean joint speed) two beats after it.\n"
+        "of one; rest: the frames further from a seam); skating: frames with a foot sliding\n"
+        "faster than 0.75 m/s within 5 cm of the floor (offline.metrics), the dance's and the\n"
+        "source clips' it uses; align: music -> motion (sigma 50 ms, joint-speed motion\n"
+        "beats), against our tracker's beats (the report's) and against the annotated ones after\n"
+        "5 s; tail: music after the last beat; still: the fastest frame (mean joint speed) two\n"
+        "beats after it.\n"
     )
 
 
