@@ -5,7 +5,9 @@
 Per clip: duration, key-poses per second, a histogram of key-pose intervals, the range of
 the interval intensity (Eq. 6). Then the library build over all 14 clips, cold (empty
 cache: parse, body model, features, cache write) and warm (everything from the cache),
-each the median of N runs, against the targets of 3 s cold and 0.3 s warm.
+each the median of N runs, against the targets of 3 s cold and 0.3 s warm. Last, the cold
+build on 1 and 2 processes (``MotionDatabase.build(workers=...)``) of the 14 clips and of 4x
+them (time-shifted copies, as ``synthesis.py``'s speed table), median of N, and the ratio.
 """
 
 from __future__ import annotations
@@ -129,9 +131,45 @@ def main() -> int:
             )
         )
         print(f"\nwarm / cold = {t_warm / t_cold:.3f}")
+        pool_table(folder, cache, args.repeat)
     finally:
         shutil.rmtree(cache, ignore_errors=True)
     return 0
+
+
+def pool_table(folder: Path, cache: Path, repeat: int) -> None:
+    """Cold library builds on one and two processes, the 14 clips and 4x them."""
+    from synthesis import _scaled_library
+
+    rows = []
+    scratch = Path(tempfile.mkdtemp(prefix="dance-bench-lib-"))
+    try:
+        for factor in (1, 4):
+            lib = folder if factor == 1 else _scaled_library(folder, factor, scratch / "x4")
+            times = {}
+            for workers in (1, 2):
+
+                def cold(w: int = workers, lib_: Path = lib) -> MotionDatabase:
+                    shutil.rmtree(cache, ignore_errors=True)
+                    return MotionDatabase.build(lib_, cache_dir=cache, progress=False, workers=w)
+
+                times[workers], db = median_time(cold, repeat)
+            rows.append(
+                [
+                    f"{len(db.clips)} clips",
+                    fmt(times[1], ".2f"),
+                    fmt(times[2], ".2f"),
+                    fmt(times[1] / times[2], ".2f"),
+                ]
+            )
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    print()
+    print(table(["cold build", "1 process s", "2 processes s", "speed-up"], rows))
+    print(
+        "2 processes: this one and one spawned worker, which spends about a second importing\n"
+        "before its first clip (offline.motion.database._analyse_in_pool).\n"
+    )
 
 
 if __name__ == "__main__":

@@ -131,3 +131,25 @@ def test_bad_motion_arrays(kwargs: dict, match: str) -> None:  # type: ignore[ty
     fields.update(kwargs)
     with pytest.raises(MotionError, match=match):
         Motion(**fields)
+
+
+def test_a_pickled_motion_leaves_its_kinematics_behind() -> None:
+    """A worker process sends its clips back pickled: the kept forward kinematics (larger
+    than the motion) stays behind and is computed again where needed, the same."""
+    import pickle
+
+    m = with_joint_rotation(
+        still_motion(cmu_like_skeleton(), 50),
+        "lForeArm",
+        Rotation.from_euler("y", np.linspace(0, 90, 50)[:, None], degrees=True),
+    )
+    q, p = m.global_transforms()
+    assert "_fk" in m.__dict__
+    blob = pickle.dumps(m)
+    back = pickle.loads(blob)
+    assert "_fk" not in back.__dict__
+    assert len(blob) < 0.7 * len(pickle.dumps(m.__dict__))
+    np.testing.assert_array_equal(back.rotations, m.rotations)
+    q2, p2 = back.global_transforms()
+    np.testing.assert_array_equal(p2, p)
+    np.testing.assert_array_equal(q2, q)

@@ -9,11 +9,13 @@ cannot be used is reported by name with the reason; the others still build.
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import json
 import os
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -127,9 +129,10 @@ class MotionDatabase:
     ) -> MotionDatabase:
         """Analyse every clip under ``folder`` (recursively), using the cache where it can.
 
-        Clips not in the cache are analysed by a pool of ``workers`` processes (default:
-        every core), each writing its cache entry; the cache stays the single source, and
-        the library is the same, in the same order, whatever the number of workers.
+        Clips not in the cache are analysed by ``workers`` processes (default: every core),
+        this one and ``workers - 1`` spawned ones (:func:`_analyse_in_pool`), each writing
+        its cache entry; the cache stays the single source, and the library is the same,
+        in the same order, whatever the number of workers.
 
         Parameters
         ----------
@@ -201,28 +204,12 @@ class MotionDatabase:
                     results[i] = _analyse_job((*jobs[i], params, entries[i]))
                     bar.update(1)
             else:
-                import multiprocessing
-                from concurrent.futures import ProcessPoolExecutor, as_completed
-                from concurrent.futures.process import BrokenProcessPool
-
-                # spawn, not fork: the caller may hold a window, an audio stream, threads
-                ctx = multiprocessing.get_context("spawn")
-                try:
-                    with ProcessPoolExecutor(n_workers, mp_context=ctx) as pool:
-                        futures = {
-                            pool.submit(_analyse_job, (*jobs[i], params, entries[i])): i
-                            for i in todo
-                        }
-                        for fut in as_completed(futures):
-                            results[futures[fut]] = fut.result()
-                            bar.update(1)
-                except (BrokenProcessPool, OSError):
-                    # no worker could start (a main module spawn cannot import, no processes
-                    # allowed): what is left is analysed here
-                    for i in todo:
-                        if results[i] is None:
-                            results[i] = _analyse_job((*jobs[i], params, entries[i]))
-                            bar.update(1)
+                _analyse_in_pool(
+                    [(i, (*jobs[i], params, entries[i])) for i in todo],
+                    results,
+                    n_workers - 1,
+                    bar.update,
+                )
         for (rel, _, _), res in zip(jobs, results, strict=True):
             if isinstance(res, ClipAnalysis):
                 db.clips.append(res)
@@ -376,6 +363,56 @@ def analyse_motion(
         raise MotionError(f"{motion.name}: {motion.n_frames} frames is too short to analyse")
     body = body_frames(motion, map_skeleton(motion.skeleton, name=motion.name))
     return body, motion_features(body, params)
+
+
+def _analyse_in_pool(
+    jobs: list[tuple[int, tuple[str, Path, Path | None, FeatureParams, Path]]],
+    results: list[ClipAnalysis | str | None],
+    helpers: int,
+    done: Callable[[int], object],
+) -> None:
+    """Run ``jobs`` on this process and ``helpers`` worker processes at once.
+
+    This process takes jobs from the end of the list while the workers start (a spawned
+    worker spends about a second importing numpy, scipy and ``offline`` before its first
+    clip) and take jobs from the front; each worker has at most two waiting. Results go
+    into ``results[i]``; ``done(1)`` is called per finished job. Workers are spawned, not
+    forked: the caller may hold a window, an audio stream, threads. If no worker can start
+    (a main module that spawn cannot import, no processes allowed), this process does it
+    all.
+    """
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    queue = collections.deque(jobs)
+    inflight: dict[Future[ClipAnalysis | str], int] = {}
+    by_index = dict(jobs)
+
+    def collect(futures: set[Future[ClipAnalysis | str]]) -> None:
+        for fut in futures:
+            results[inflight.pop(fut)] = fut.result()
+            done(1)
+
+    try:
+        with ProcessPoolExecutor(helpers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            while queue or inflight:
+                while queue and len(inflight) < 2 * helpers:
+                    i, job = queue.popleft()
+                    inflight[pool.submit(_analyse_job, job)] = i
+                if queue:
+                    i, job = queue.pop()
+                    results[i] = _analyse_job(job)
+                    done(1)
+                    collect({f for f in inflight if f.done()})
+                else:
+                    finished, _ = wait(set(inflight), return_when=FIRST_COMPLETED)
+                    collect(finished)
+    except (BrokenProcessPool, OSError):
+        for i, job in by_index.items():
+            if results[i] is None:
+                results[i] = _analyse_job(job)
+                done(1)
 
 
 def _entry_path(rel: str, path: Path, asf: Path | None, params: FeatureParams, cache: Path) -> Path:

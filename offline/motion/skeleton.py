@@ -189,6 +189,13 @@ class Motion:
         object.__setattr__(self, "rotations", rot)
         object.__setattr__(self, "translations", trans)
 
+    def __getstate__(self) -> dict[str, object]:
+        """What pickling keeps: the motion, not its kept forward kinematics (which is
+        larger than the motion, and computed again where it is needed)."""
+        state = dict(self.__dict__)
+        state.pop("_fk", None)
+        return state
+
     def _label(self) -> str:
         return f"{self.name}: " if self.name else ""
 

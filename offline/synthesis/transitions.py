@@ -399,8 +399,10 @@ def seam_offsets(
 
     g0 = fade(before_s, after_s)
     short_before, short_after = min(before_s, DERIV_FADE_S), min(after_s, DERIV_FADE_S)
-    g1 = g0 if (short_before, short_after) == (before_s, after_s) else fade(
-        short_before, short_after
+    g1 = (
+        g0
+        if (short_before, short_after) == (before_s, after_s)
+        else fade(short_before, short_after)
     )
     return g0 * j0 + g1 * (j1 * tt + 0.5 * j2 * tt * tt)
 
