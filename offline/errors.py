@@ -22,3 +22,8 @@ class ParameterError(DanceError):
 
 class MotionError(DanceError):
     """A motion file or skeleton that cannot be read or mapped onto the body model."""
+
+
+class OutputError(DanceError):
+    """An output that the operating system would not let us write (a full disk, no
+    permission, a folder in the way); nothing was written under its name."""

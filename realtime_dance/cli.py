@@ -7,7 +7,9 @@ Exit codes: 0 success; 2 bad input or usage (one line on stderr, no traceback);
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import signal
 import sys
 import threading
@@ -66,20 +68,23 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
     with Stages(f"analysing {Path(args.audio).name}", ANALYSIS_STAGES) as bar:
         analysis = analyze_music(args.audio, progress=bar)
-    if args.json == "-":
-        json.dump(analysis.to_json(), sys.stdout, indent=2)
-        sys.stdout.write("\n")
-    else:
-        print(_format_summary(analysis))
-        if args.json:
-            write_text_atomic(args.json, json.dumps(analysis.to_json(), indent=2) + "\n")
-            print(f"wrote {args.json}")
+    print(_format_summary(analysis))  # standard error when the JSON goes to standard output
+    if args.json:
+        write_text_atomic(
+            args.json, json.dumps(analysis.to_json(), indent=2) + "\n", what="JSON file"
+        )
+        _wrote(args.json)
     if args.plot:
         from offline.plots import plot_music_analysis
 
         plot_music_analysis(analysis, args.plot)
-        print(f"wrote {args.plot}", file=sys.stderr if args.json == "-" else sys.stdout)
+        _wrote(args.plot)
     return EXIT_OK
+
+
+def _wrote(path: str) -> None:
+    if path != "-":
+        print(f"wrote {path}")
 
 
 def _build_db(folder: str, cache: str | None, workers: int | None = None) -> MotionDatabase:
@@ -208,10 +213,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
     from offline.synthesis.report import dance_report
     from offline.synthesis.synthesize import parse_pin, synthesize
 
-    check_output_path(args.output, what="BVH file")
-    for path, what in ((args.report, "report"), (args.plot, "plot")):
-        if path:
-            check_output_path(path, what=what)
+    if args.output != "-":
+        check_output_path(args.output, what="BVH file")
     from offline.music import ANALYSIS_STAGES
     from offline.progress import Stages
     from offline.synthesis.synthesize import SYNTH_STAGES
@@ -261,13 +264,14 @@ def cmd_synth(args: argparse.Namespace) -> int:
             f"note: no sequence met the connectivity thresholds; relaxed to pose >= "
             f"{dance.relaxed[0]:g}, move >= {dance.relaxed[1]:g}"
         )
-    print(
-        f"wrote {args.output} ({dance.motion.n_frames} frames at {dance.motion.fps:g} fps, "
-        "metres, y up)"
-    )
+    if args.output != "-":
+        print(
+            f"wrote {args.output} ({dance.motion.n_frames} frames at {dance.motion.fps:g} fps, "
+            "metres, y up)"
+        )
     for path in (args.report, args.plot):
         if path:
-            print(f"wrote {path}")
+            _wrote(path)
     return EXIT_OK
 
 
@@ -302,12 +306,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--json",
         metavar="OUT",
         help="write tempo_bpm, beats_s, segments (start_s, end_s, label, intensity), sections ... "
-        "as JSON to OUT ('-' for standard output, instead of the summary)",
+        "as JSON to OUT ('-' for standard output; the summary then goes to standard error)",
     )
     p.add_argument(
         "--plot",
-        metavar="PNG",
-        help="draw the similarity and time-lag matrices, phrases, onsets, beats and segments",
+        metavar="FILE",
+        help="draw the similarity and time-lag matrices, phrases, onsets, beats and segments "
+        "(.png, .pdf or .svg, by the name)",
     )
     p.set_defaults(func=cmd_analyze)
 
@@ -345,8 +350,18 @@ def build_parser() -> argparse.ArgumentParser:
         "as a BVH file in metres, y up, on the floor.",
     )
     sy.add_argument("audio", metavar="AUDIO", help="a WAV, FLAC, OGG or MP3 file")
-    sy.add_argument("-o", "--output", metavar="OUT.bvh", required=True, help="the dance to write")
-    sy.add_argument("--report", metavar="OUT.json", help="chosen pieces, scores, timings, metrics")
+    sy.add_argument(
+        "-o",
+        "--output",
+        metavar="OUT.bvh",
+        required=True,
+        help="the dance to write ('-' for standard output)",
+    )
+    sy.add_argument(
+        "--report",
+        metavar="OUT.json",
+        help="chosen pieces, scores, timings, metrics ('-' for standard output)",
+    )
     sy.add_argument(
         "--pin",
         metavar="SEG=CLIP[:START_S]",
@@ -363,7 +378,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="what a section dances when the music repeats it: the same pieces as the first "
         "time (default), the same mirrored left for right, or a fresh match",
     )
-    sy.add_argument("--plot", metavar="PNG", help="music and motion rhythm and intensity (Fig. 10)")
+    sy.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="music and motion rhythm and intensity (Fig. 10; .png, .pdf or .svg)",
+    )
     _add_workers_option(sy)
     add_library_options(sy, DEFAULT_MOTIONS)
     sy.set_defaults(func=cmd_synth)
@@ -375,7 +394,9 @@ def build_parser() -> argparse.ArgumentParser:
         "of one clip.",
     )
     mp.add_argument("clip", metavar="CLIP", help="a .bvh file (or a CMU .amc beside its .asf)")
-    mp.add_argument("--plot", metavar="PNG", required=True, help="the figure to write")
+    mp.add_argument(
+        "--plot", metavar="FILE", required=True, help="the figure to write (.png, .pdf or .svg)"
+    )
     mp.set_defaults(func=cmd_motion_plot)
 
     add_commands(sub, DEFAULT_MOTIONS)
@@ -391,17 +412,76 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise Terminated
 
 
+PLOT_FORMATS: tuple[str, ...] = (".png", ".pdf", ".svg")
+"""What ``--plot`` writes, chosen by the file name's extension (``offline.plots``, which
+is slow to import, checks the same)."""
+
+_TEXT_OUTPUT = {"synth": True}
+"""Commands whose ``-o`` is text (a BVH file), and so may be ``-``; others write video."""
+
+
+def _check_io(args: argparse.Namespace) -> bool:
+    """Every output option against every input, before any work (offline.fileio.check_outputs).
+
+    Returns whether a machine format goes to standard output."""
+    from offline.errors import ParameterError
+    from offline.fileio import check_outputs
+    from offline.motion.database import default_cache_dir
+
+    def get(name: str) -> str | None:
+        value = getattr(args, name, None)
+        return None if value is None else str(value)
+
+    plot = get("plot")
+    outputs = [
+        ("-o", get("output"), _TEXT_OUTPUT.get(args.command, False)),
+        ("--json", get("json"), True),
+        ("--report", get("report"), True),
+        ("--events", get("events"), True),
+        ("--plot", plot, False),
+        ("--bvh", get("bvh"), False),
+    ]
+    if all(path is None for _, path, _ in outputs):
+        return False
+    motions = get("motions") or get("folder")
+    cache = get("cache") or (str(default_cache_dir()) if motions else None)
+    inputs = [
+        ("input audio", get("audio")),
+        ("motion clip", get("clip")),
+        ("motion folder", motions),
+        ("motion cache", cache),
+    ]
+    to_stdout = check_outputs(outputs, inputs)
+    if plot is not None and Path(plot).suffix.lower() not in PLOT_FORMATS:
+        raise ParameterError(
+            f"--plot {plot!r}: the format follows the name; end it in {', '.join(PLOT_FORMATS)}"
+        )
+    return to_stdout
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``dance``; returns the exit code (the console script exits with it)."""
+    from offline.fileio import machine_output
+
     parser = build_parser()
     args = parser.parse_args(argv)
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
     try:
-        code: int = args.func(args)
+        to_stdout = _check_io(args)
+        with machine_output(to_stdout):
+            code: int = args.func(args)
         return code
     except DanceError as e:
         print(f"dance: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the reader went away (``| head``): not an error of ours
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
+    except OSError as e:  # the system refused something (a vanished device, a full disk)
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"dance: error: {where}{e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Terminated:
         print("dance: terminated", file=sys.stderr)
@@ -409,8 +489,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("dance: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        return EXIT_OK
     except Exception:
         print(
             "dance: internal error (a bug; please report it with this traceback):", file=sys.stderr

@@ -13,9 +13,9 @@ rest (beats are ignored until sound returns); ``record`` samples the dance as dr
 
 from __future__ import annotations
 
+import contextlib
 import json
 import resource
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -25,7 +25,8 @@ from typing import IO, Any
 
 import numpy as np
 
-from offline.fileio import atomic_output, check_output_path
+from offline.errors import OutputError
+from offline.fileio import atomic_output, check_output_path, machine_stdout
 from realtime_dance.audio_io import AudioSource, SimulatedFeeder
 from realtime_dance.picker import Picker
 from realtime_dance.record import Recorder
@@ -105,13 +106,14 @@ class EventLog:
         self.path = path
         self._ctx: Any = None
         self._fh: IO[str] | None = None
+        self._failed = False
         self.count = 0
         if path is not None and path != "-":
             check_output_path(path, what="events file")
 
     def __enter__(self) -> EventLog:
         if self.path == "-":
-            self._fh = sys.stdout
+            self._fh = machine_stdout()
         elif self.path is not None:
             self._ctx = atomic_output(Path(self.path), what="events file")
             tmp = self._ctx.__enter__()
@@ -119,16 +121,46 @@ class EventLog:
         return self
 
     def write(self, record: dict[str, Any]) -> None:
-        """One event."""
+        """One event.
+
+        Raises
+        ------
+        OutputError
+            The system refused the write (a full disk): the file is then not kept.
+        """
         if self._fh is not None:
-            self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
+            try:
+                self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
+            except BrokenPipeError:
+                raise
+            except OSError as e:
+                self._failed = True
+                where = "standard output" if self.path == "-" else repr(self.path)
+                raise OutputError(
+                    f"cannot write the events to {where}: {e.strerror or e}; nothing was kept"
+                ) from None
             self.count += 1
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
-        if self._fh is not None and self._fh is not sys.stdout:
-            self._fh.close()
+        if self._fh is not None and self.path == "-":
+            with contextlib.suppress(OSError):
+                self._fh.flush()
+        elif self._fh is not None:
+            try:
+                self._fh.close()
+            except OSError as e:  # the last buffered lines did not fit
+                self._failed = True
+                if exc_type is None:
+                    exc_type, exc = OutputError, OutputError(
+                        f"cannot write the events to {self.path!r}: {e.strerror or e}; "
+                        "nothing was kept"
+                    )
         if self._ctx is not None:
-            if exc_type is not None and self.count == 0:
+            if self._failed:  # a half-written file is not kept
+                self._ctx.__exit__(exc_type, exc, tb)
+                if exc_type is OutputError and exc is not None:
+                    raise exc
+            elif exc_type is not None and self.count == 0:
                 self._ctx.__exit__(exc_type, exc, tb)  # failed before anything: no file
             else:
                 # keep what the session produced, also when a device failed mid-way

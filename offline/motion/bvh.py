@@ -47,7 +47,7 @@ from decimal import Decimal, InvalidOperation
 import numpy as np
 
 from offline.errors import MotionError, ParameterError
-from offline.fileio import atomic_output
+from offline.fileio import STDOUT, atomic_output, machine_stdout, to_stdout
 from offline.motion.skeleton import (
     POSITION_CHANNELS,
     ROTATION_CHANNELS,
@@ -562,7 +562,8 @@ def write_bvh(
     ----------
     motion : Motion
     path : str or PathLike
-        The output file; replaced only when the whole file is written.
+        The output file; replaced only when the whole file is written. ``-``: standard
+        output (:func:`offline.fileio.machine_stdout`).
     on_floor : bool
         Shift the root vertically (y) so that the lowest any joint or End Site goes, over
         all frames, is at y = 0: nothing is ever under the floor, and every frame moves
@@ -582,6 +583,14 @@ def write_bvh(
     """
     pieces = _bvh_text(motion, on_floor=on_floor, precision=precision)
     first = next(pieces)  # the motion is checked before the file is opened
+    if str(path) == STDOUT:
+        with to_stdout("BVH file"):
+            out = machine_stdout()
+            out.write(first)
+            for piece in pieces:
+                out.write(piece)
+            out.flush()
+        return
     with (
         atomic_output(path, what="BVH file") as tmp,
         open(tmp, "w", encoding="utf-8", newline="\n") as f,
