@@ -404,7 +404,7 @@ def _video_options(p: argparse.ArgumentParser, note: str = "") -> None:
     p.add_argument("--fps", type=float, default=30.0, metavar="N", help=f"{note}default 30")
 
 
-def _common(p: argparse.ArgumentParser, default_motions: Path) -> None:
+def _common(p: argparse.ArgumentParser, default_motions: Path, *, fast: bool = False) -> None:
     add_library_options(p, default_motions)
     p.add_argument(
         "--events",
@@ -412,7 +412,11 @@ def _common(p: argparse.ArgumentParser, default_motions: Path) -> None:
         help="write every beat (t_s, emitted_at_s), committed segment and played key-pose "
         "as JSON lines ('-' for standard output)",
     )
-    p.add_argument("--headless", action="store_true", help="no window (the default with --fast)")
+    p.add_argument(
+        "--headless",
+        action="store_true",
+        help="no window" + (" (the default with --fast)" if fast else ""),
+    )
     p.add_argument(
         "--bvh",
         metavar="OUT.bvh",
@@ -437,7 +441,7 @@ def add_commands(sub: argparse._SubParsersAction, default_motions: Path) -> None
         "feed the streaming analysis (sliding CQT, online beats) and the picker.",
     )
     pl.add_argument("audio", metavar="AUDIO", help="a WAV, FLAC, OGG or MP3 file")
-    _common(pl, default_motions)
+    _common(pl, default_motions, fast=True)
     pl.add_argument("--device", help="output device (index or part of its name)")
     pl.add_argument(
         "--no-audio-out", action="store_true", help="play nothing; pace by the wall clock"

@@ -228,6 +228,8 @@ def test_a_signal_mid_render_keeps_the_old_video(
         [sys.executable, "-m", "realtime_dance", "render", "song.ogg", "-o", str(out),
          "--size", "320x180", *LIB],
         cwd=world, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        # a shell's background job starts with SIGINT ignored, and so would the child
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     deadline = time.monotonic() + 60
     while not [f for f in tmp_path.iterdir() if f.name.startswith(".old.mp4.")]:
