@@ -151,9 +151,12 @@ class EventLog:
             except OSError as e:  # the last buffered lines did not fit
                 self._failed = True
                 if exc_type is None:
-                    exc_type, exc = OutputError, OutputError(
-                        f"cannot write the events to {self.path!r}: {e.strerror or e}; "
-                        "nothing was kept"
+                    exc_type, exc = (
+                        OutputError,
+                        OutputError(
+                            f"cannot write the events to {self.path!r}: {e.strerror or e}; "
+                            "nothing was kept"
+                        ),
                     )
         if self._ctx is not None:
             if self._failed:  # a half-written file is not kept
