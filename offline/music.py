@@ -69,6 +69,9 @@ class MusicAnalysis:
         Wall time per stage.
     source : str
         Path of the file analysed, or ``"<array>"``.
+    beat_confidence : float in [0, 1]
+        How beat-like the audio is (:func:`offline.rhythm.beat_confidence`); below
+        :data:`offline.rhythm.BEAT_CONFIDENCE_MIN` the beats are not to be danced to.
     """
 
     sample_rate: int
@@ -82,6 +85,13 @@ class MusicAnalysis:
     structure: structure.Structure
     timings_s: dict[str, float] = field(default_factory=dict)
     source: str = "<array>"
+    beat_confidence: float = 1.0
+
+    @property
+    def has_beat(self) -> bool:
+        """Whether there is a steady beat to dance to (``beat_confidence`` at least
+        :data:`offline.rhythm.BEAT_CONFIDENCE_MIN`)."""
+        return self.beat_confidence >= rhythm.BEAT_CONFIDENCE_MIN
 
     @property
     def fps(self) -> float:
@@ -97,6 +107,7 @@ class MusicAnalysis:
             "sample_rate": self.sample_rate,
             "hop_length": self.hop_length,
             "tempo_bpm": round(self.tempo_bpm, 3),
+            "beat_confidence": round(self.beat_confidence, 4),
             "beats_s": [round(float(b), 4) for b in self.beats_s],
             "segments": [
                 {
@@ -217,6 +228,7 @@ def analyze_signal(
         structure=st,
         timings_s=timings,
         source=source,
+        beat_confidence=rhythm.beat_confidence(D, fps),
     )
 
 

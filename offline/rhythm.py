@@ -756,3 +756,57 @@ def rhythm_feature(beats_s: np.ndarray, n_frames: int, *, fps: float) -> np.ndar
     idx = np.round(np.asarray(beats_s) * fps).astype(int)
     out[idx[(idx >= 0) & (idx < n_frames)]] = 1
     return out
+
+
+BEAT_CONFIDENCE_MIN: float = 0.18
+"""Below this :func:`beat_confidence` there is no steady beat to dance to. Measured:
+white and pink noise 0.06 / 0.05, a spoken text (espeak-ng) 0.14; the 10 annotated pieces
+0.52-0.80, the four recordings 0.24 (Brahms' Hungarian Dance No. 5, rubato) to 0.65.
+Not yet told apart: a steady sine tone (0.07 to 0.64 by its length and phase: its onset
+envelope is a numerical ripple, blown up by the normalisation to mean 1, that repeats) and
+white noise through an OGG Vorbis encoder (0.19)."""
+
+CONFIDENCE_WINDOW_S: float = 8.0
+""":func:`beat_confidence` judges the pulse in windows this long (half overlapping), so a
+tempo that drifts (rubato) is still a pulse within each window [s]."""
+
+
+def beat_confidence(D: np.ndarray, fps: float) -> float:
+    """How beat-like the music is, in [0, 1]: the median over windows of the pulse clarity.
+
+    In each :data:`CONFIDENCE_WINDOW_S` window the onset envelope, less its mean over one
+    second and smoothed over 0.1 s (a periodic ripple of a steady tone's envelope is not a
+    beat), is autocorrelated; its clarity is the highest normalised autocorrelation at a
+    beat period of 0.25-1.5 s (40-240 BPM). Noise has no lag at which it repeats, a pulse
+    repeats at its period. Not in the paper: its tracker (Eq. 19) always finds a beat, in
+    white noise too (191.7 BPM with a full grid).
+
+    Parameters
+    ----------
+    D : np.ndarray [shape=(T,)]
+        :func:`onset_envelope`.
+    fps : float > 0 [frames / s]
+
+    Returns
+    -------
+    float in [0, 1]; compare with :data:`BEAT_CONFIDENCE_MIN`.
+    """
+    d = np.asarray(D, dtype=np.float64)
+    if d.size < 4 or float(d.mean()) <= 0:
+        return 0.0
+    d = d - uniform_filter1d(d, size=max(3, round(fps)), mode="nearest")
+    k = max(1, round(0.1 * fps))
+    hann = np.hanning(k + 2)[1:-1]
+    d = np.convolve(d, hann / hann.sum(), mode="same")
+    lo, hi = max(1, round(0.25 * fps)), round(1.5 * fps)
+    w = max(hi + 1, round(CONFIDENCE_WINDOW_S * fps))
+    values = []
+    for a in range(0, max(1, d.size - w + 1), max(1, w // 2)):
+        x = d[a : a + w]
+        den = float(np.dot(x, x))
+        lags = range(lo, min(hi, x.size - 1))
+        if den <= 0 or not lags:
+            values.append(0.0)
+            continue
+        values.append(max(float(np.dot(x[:-lag], x[lag:])) / den for lag in lags))
+    return float(np.clip(np.median(values), 0.0, 1.0))

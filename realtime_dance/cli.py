@@ -38,7 +38,9 @@ def _format_summary(analysis: MusicAnalysis) -> str:
     beats = analysis.beats_s
     lines = [
         f"{name}: {analysis.duration_s:.1f} s, tempo {analysis.tempo_bpm:.1f} BPM, "
-        f"{beats.size} beats" + (f" ({beats[0]:.2f} s to {beats[-1]:.2f} s)" if beats.size else ""),
+        f"{beats.size} beats"
+        + (f" ({beats[0]:.2f} s to {beats[-1]:.2f} s)" if beats.size else "")
+        + f", beat confidence {analysis.beat_confidence:.2f}",
         f"sections (the phrases you hear): "
         f"{' '.join(lab for *_, lab in analysis.structure.sections)}",
         f"segments (what the dance is cut into): {' '.join(s.label for s in analysis.segments)}",
@@ -69,6 +71,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     with Stages(f"analysing {Path(args.audio).name}", ANALYSIS_STAGES) as bar:
         analysis = analyze_music(args.audio, progress=bar)
     print(_format_summary(analysis))  # standard error when the JSON goes to standard output
+    if not analysis.has_beat:
+        print(_no_beat_warning(analysis), file=sys.stderr)
     if args.json:
         write_text_atomic(
             args.json, json.dumps(analysis.to_json(), indent=2) + "\n", what="JSON file"
@@ -227,6 +231,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
     if not db.clips:
         _print_skipped(db)
         raise _no_clips(db.folder)
+    if not music.has_beat:
+        return _synth_idle(args, music, db)
     with Stages(f"dancing to {name}", SYNTH_STAGES) as bar:
         dance = synthesize(
             music, db, pins=pins, cache_dir=args.cache, repeat=args.repeat, progress=bar
@@ -272,6 +278,41 @@ def cmd_synth(args: argparse.Namespace) -> int:
     for path in (args.report, args.plot):
         if path:
             _wrote(path)
+    return EXIT_OK
+
+
+def _no_beat_warning(music: MusicAnalysis) -> str:
+    from offline.rhythm import BEAT_CONFIDENCE_MIN
+
+    return (
+        f"dance: warning: no steady beat found in {Path(music.source).name} (beat confidence "
+        f"{music.beat_confidence:.2f}, below {BEAT_CONFIDENCE_MIN:g}): noise, a tone or speech?"
+    )
+
+
+def _synth_idle(args: argparse.Namespace, music: MusicAnalysis, db: MotionDatabase) -> int:
+    """``dance synth`` of music without a steady beat: the dancer stands and breathes."""
+    from offline.fileio import write_text_atomic
+    from offline.motion.bvh import write_bvh
+    from offline.synthesis.ending import idle
+
+    print(_no_beat_warning(music) + " The dancer stands and breathes.", file=sys.stderr)
+    motion = idle(db, music.duration_s, db.clips[0].motion.fps)
+    write_bvh(motion, args.output, on_floor=True)
+    if args.report:
+        report = {
+            "source": music.source,
+            "duration_s": round(music.duration_s, 4),
+            "beat_confidence": round(music.beat_confidence, 4),
+            "idle": True,
+            "pieces": [],
+        }
+        write_text_atomic(args.report, json.dumps(report, indent=2) + "\n", what="report")
+        _wrote(args.report)
+    if args.plot:
+        print(f"no plot: there is no rhythm to draw ({args.plot} not written)", file=sys.stderr)
+    if args.output != "-":
+        print(f"wrote {args.output} ({motion.n_frames} frames at {motion.fps:g} fps, standing)")
     return EXIT_OK
 
 

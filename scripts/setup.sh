@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.."
 # an X server without a screen (xvfb, xauth) where there is no display.
 PYTHON_PACKAGES=(python3 python3-venv python3-pip)
 TEST_PACKAGES=(blender)
-AUDIO_PACKAGES=(libportaudio2 pulseaudio pulseaudio-utils libasound2-plugins)
+AUDIO_PACKAGES=(libportaudio2 pulseaudio pulseaudio-utils libasound2-plugins espeak-ng)  # espeak-ng: speech for the beat-confidence test
 GL_PACKAGES=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri libglx-mesa0 xvfb xauth)
 
 missing=()

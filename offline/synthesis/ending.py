@@ -255,3 +255,37 @@ def _yaw_only(q: np.ndarray) -> np.ndarray:
 
 def _conj(q: np.ndarray) -> np.ndarray:
     return np.array([-q[0], -q[1], -q[2], q[3]])
+
+
+def idle(db: MotionDatabase, duration_s: float, fps: float) -> Motion:
+    """What the dancer does to music without a steady beat: stands and breathes.
+
+    The first clip of ``db`` whose first frame stands (:func:`stands`; the shipped moves
+    start at home), else the first clip's first frame, held for ``duration_s`` with
+    :func:`breathe`; ``round(duration_s * fps) + 1`` frames, as a dance of the same music.
+
+    Raises
+    ------
+    DanceError
+        The library is empty.
+    """
+    if not db.clips:
+        raise DanceError("the motion library has no clip to stand in")
+    chosen = db.clips[0].motion
+    for clip in db.clips:
+        joints = StanceJoints.of(clip.motion.skeleton)
+        if joints is None:
+            continue
+        pts = clip.motion.cut(0, 1).global_transforms()[1]
+        floor = float(pts[0, list(joints.ankles), _UP].min())
+        if bool(stands(pts, joints, floor)[0]):
+            chosen = clip.motion
+            break
+    n = round(duration_s * fps) + 1
+    rot = np.repeat(chosen.rotations[:1], n, axis=0)
+    root = np.repeat(chosen.root_positions[:1], n, axis=0)
+    q = rot[0, 0]
+    yaw = _yaw_only(q)
+    joints = StanceJoints.of(chosen.skeleton)
+    breathe(root, rot, np.arange(n) / fps, yaw, None if joints is None else joints.chest)
+    return Motion(chosen.skeleton, fps, root, rot, name="idle")
