@@ -270,6 +270,10 @@ _CASES = [
     ("stray_word", TURN.replace("    End Site", "    Bone\n    End Site"), "unexpected 'Bone'"),
     ("two_end_sites", TURN.replace("    End Site", "End Site\n{\nOFFSET 0 0 0\n}\nEnd Site"),
      "second End Site"),
+    ("frame_time_1000_s", _HEAD + "MOTION\nFrames: 1\nFrame Time: 1000\n" + _frames(1),
+     "Frame Time 1000 s is over 0.5 s"),
+    ("a_million_degrees", _HEAD + "MOTION\nFrames: 2\nFrame Time: 0.01\n"
+     + _frames(2, "0 1 0 0 0 0 1000000 0 0"), "'arm' Zrotation reaches 1e\\+06 degrees"),
 ]  # fmt: skip
 
 
@@ -582,3 +586,20 @@ def test_default_clip_round_trip(path: Path, tmp_path: Path) -> None:
     back = read_bvh(out)
     assert back.skeleton.same_as(m.skeleton, atol=1e-9)
     assert_same_motion(back, m, atol=1e-6)
+
+
+def test_a_clip_no_body_could_dance_is_refused(tmp_path: Path, rng: np.random.Generator) -> None:
+    """Angles within range but random from frame to frame (radians read as degrees, a
+    shuffled file): every frame turns the arm hundreds of degrees. The library refuses it;
+    the shipped and CMU clips all pass (tests/test_default_motions.py builds them)."""
+    from offline.motion.database import MAX_TURN_DEG_S, check_plausible, read_clip
+
+    rows = [f"0 1 0 0 0 0 {a:.3f} 0 0" for a in rng.uniform(-180, 180, 60)]
+    text = _HEAD + "MOTION\nFrames: 60\nFrame Time: 0.01\n" + "\n".join(rows) + "\n"
+    (tmp_path / "shuffled.bvh").write_text(text)
+    assert read_bvh(tmp_path / "shuffled.bvh").n_frames == 60  # a file, well formed
+    with pytest.raises(MotionError, match="more than a body can"):
+        read_clip(tmp_path / "shuffled.bvh")
+    smooth = read_bvh(DATA / "turn.bvh")
+    assert check_plausible(smooth) is smooth
+    assert MAX_TURN_DEG_S >= 1000

@@ -201,12 +201,38 @@ def _parse(text: str, label: str, units: str) -> Motion:
         what = "a second ROOT is not supported" if tok.upper() == "ROOT" else "expected MOTION"
         raise lex.fail(f"found {tok[:20]!r} after the hierarchy closed; {what}")
     n_frames, frames_line, frame_time_s, token = _parse_motion_header(lex)
+    if frame_time_s > MAX_FRAME_TIME_S:
+        raise MotionError(
+            f"{label}: Frame Time {token} s is over {MAX_FRAME_TIME_S:g} s: motion capture "
+            "is sampled 24 to 240 times a second; is it in milliseconds?"
+        )
     fps = _fps_from_frame_time(frame_time_s, token)
     if lex.rest_of_line():
         raise lex.fail("unexpected text after the Frame Time value")
     data = _parse_frames(lines, lex.row, hier, n_frames, frames_line, label)
     scale = _unit_scale(hier, units, label)
+    _check_angles(hier, data, label)
     return _to_motion(hier, data, fps, scale, label)
+
+
+MAX_FRAME_TIME_S: float = 0.5
+"""A BVH file with frames further apart than this is refused [s]."""
+MAX_ANGLE_DEG: float = 36000.0
+"""Rotation channels beyond +-this (a hundred turns) are refused [degrees]: such numbers
+are radians scaled wrong, or not angles at all, and would load as noise."""
+
+
+def _check_angles(hier: _Hierarchy, data: np.ndarray, label: str) -> None:
+    for j, (chans, cols) in enumerate(zip(hier.channels, hier.columns, strict=True)):
+        for c, col in zip(chans, cols, strict=True):
+            if c in ROTATION_CHANNELS and data.shape[0]:
+                worst = float(np.max(np.abs(data[:, col])))
+                if worst > MAX_ANGLE_DEG:
+                    raise MotionError(
+                        f"{label}: joint {hier.names[j]!r} {c} reaches {worst:.3g} degrees, "
+                        f"beyond +-{MAX_ANGLE_DEG:g} (a hundred turns): these are not angles "
+                        "in degrees"
+                    )
 
 
 def _parse_joint(lex: _Lexer, hier: _Hierarchy, parent: int, keyword: str) -> None:

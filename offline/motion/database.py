@@ -342,7 +342,7 @@ def read_clip(path: str | os.PathLike[str], asf: str | os.PathLike[str] | None =
     if p.suffix.lower() != ".amc":
         from offline.motion.bvh import read_bvh
 
-        return read_bvh(p)
+        return check_plausible(read_bvh(p))
     from offline.motion.amc import read_amc
 
     if asf is None:
@@ -352,7 +352,42 @@ def read_clip(path: str | os.PathLike[str], asf: str | os.PathLike[str] | None =
         if found is None:
             raise MotionError(f"{str(p)!r}: no ASF skeleton beside it (expected e.g. 01.asf)")
         asf = found
-    return read_amc(p, Path(asf))
+    return check_plausible(read_amc(p, Path(asf)))
+
+
+MAX_TURN_DEG_S: float = 1500.0
+"""A clip whose typical frame turns some joint faster than this is refused [degrees/s]:
+the fastest human joints (a wrist flick, a spin's root) reach 1,000-2,000 degrees/s for a
+moment, never for half of a clip (the shipped moves and the CMU salsa takes: at most 482
+in their median frame)."""
+
+
+def check_plausible(motion: Motion) -> Motion:
+    """``motion`` if a body could have made it.
+
+    Raises
+    ------
+    MotionError
+        In the median frame some joint turns faster than :data:`MAX_TURN_DEG_S` (the
+        angles are not degrees, or the frames are not in order).
+    """
+    from offline.motion.skeleton import quat_mul
+
+    if motion.n_frames < 3:
+        return motion
+    q = motion.rotations
+    conj = q[:-1] * np.array([-1.0, -1.0, -1.0, 1.0])
+    rel = quat_mul(conj, q[1:])
+    angle = 2.0 * np.degrees(np.arccos(np.clip(np.abs(rel[..., 3]), 0.0, 1.0)))  # (T-1, J)
+    typical = float(np.median(angle.max(axis=1))) * motion.fps
+    if typical > MAX_TURN_DEG_S:
+        j = int(np.argmax(np.median(angle, axis=0)))
+        raise MotionError(
+            f"{motion.name or 'clip'}: joint {motion.skeleton.names[j]!r} turns about "
+            f"{typical:.0f} degrees/s in a typical frame, more than a body can "
+            f"({MAX_TURN_DEG_S:g}); are the angles in degrees and the frame time right?"
+        )
+    return motion
 
 
 def analyse_motion(
