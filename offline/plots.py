@@ -23,6 +23,8 @@ from offline.motion.database import ClipAnalysis, MotionDatabase
 from offline.music import MusicAnalysis
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
     from offline.synthesis.synthesize import Dance
 
 _LABEL_COLOURS = (
@@ -85,12 +87,13 @@ def _build_figure(analysis: MusicAnalysis, title: str | None) -> Figure:
     bounds = np.asarray(st.unit_bounds_s, dtype=np.float64)
     duration = float(analysis.duration_s)
 
-    fig = Figure(figsize=(16.0, 8.5), layout="constrained")
+    n_rows = max(1, min(MAX_TIME_ROWS, int(np.ceil(duration / TIME_ROW_S - 1e-9))))
+    fig = Figure(figsize=(16.0, 8.5 + 2.6 * (n_rows - 1)), layout="constrained")
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(2, 4, height_ratios=[1.1, 1.0])
+    grid = fig.add_gridspec(1 + n_rows, 4, height_ratios=[1.1 * min(n_rows, 2)] + [1.0] * n_rows)
     axes = [fig.add_subplot(grid[0, k]) for k in range(4)]
     ax_sim, ax_lag, ax_clean, ax_phr = axes
-    ax_time = fig.add_subplot(grid[1, :])
+    rows = [fig.add_subplot(grid[1 + r, :]) for r in range(n_rows)]
 
     # -- Fig. 4 (a)-(c): one logarithmic colour scale for all three similarity pictures
     S = np.asarray(st.similarity, dtype=np.float64)
@@ -155,17 +158,47 @@ def _build_figure(analysis: MusicAnalysis, title: str | None) -> Figure:
         mesh, ax=axes, location="right", shrink=0.8, pad=0.01, aspect=25, label="similarity (log)"
     )
 
-    # -- time line: D(t), beats, segments and their intensity
+    # -- time line: D(t), beats, segments and their intensity, in rows for a long piece
     D = np.asarray(analysis.onset_envelope, dtype=np.float64)
     t = np.arange(D.size) / analysis.fps
     colours: dict[str, str] = {}
     for seg in analysis.segments:
-        colour = colours.setdefault(seg.label, _LABEL_COLOURS[len(colours) % len(_LABEL_COLOURS)])
+        colours.setdefault(seg.label, _LABEL_COLOURS[len(colours) % len(_LABEL_COLOURS)])
+    span = duration / n_rows
+    for r, ax_time in enumerate(rows):
+        _time_row(ax_time, analysis, D, t, colours, r * span, (r + 1) * span, last=r == n_rows - 1)
+
+    fig.suptitle(_heading(analysis, title), fontsize="large")
+    return fig
+
+
+TIME_ROW_S: float = 60.0
+"""The time line of :func:`plot_music_analysis` shows at most this much per row [s] ..."""
+MAX_TIME_ROWS: int = 6
+"""... in at most this many rows (a longer piece gets longer rows)."""
+
+
+def _time_row(
+    ax_time: Axes,
+    analysis: MusicAnalysis,
+    D: np.ndarray,
+    t: np.ndarray,
+    colours: dict[str, str],
+    lo: float,
+    hi: float,
+    *,
+    last: bool,
+) -> None:
+    """One row of the time line, ``lo`` to ``hi`` seconds; the last row has the legend."""
+    for seg in analysis.segments:
+        if seg.end_s < lo or seg.start_s > hi:
+            continue
+        colour = colours[seg.label]
         ax_time.axvspan(seg.start_s, seg.end_s, color=colour, alpha=0.22, lw=0)
         ax_time.axvline(seg.start_s, color=colour, lw=1.0, alpha=0.8)
-        if seg.duration_s >= 0.008 * duration:
+        if seg.duration_s >= 0.008 * (hi - lo):
             ax_time.text(
-                0.5 * (seg.start_s + seg.end_s),
+                0.5 * (max(seg.start_s, lo) + min(seg.end_s, hi)),
                 0.97,
                 seg.label,
                 transform=ax_time.get_xaxis_transform(),
@@ -189,8 +222,9 @@ def _build_figure(analysis: MusicAnalysis, title: str | None) -> Figure:
     ax_time.plot(t, D, color="0.1", lw=0.6, label="onset envelope D(t)")
     top = float(np.max(D)) if D.size and np.max(D) > 0 else 1.0
     ax_time.set_ylim(0.0, top * 1.15)  # headroom for the segment letters
-    ax_time.set_xlim(0.0, duration)
-    ax_time.set_xlabel("time [s]")
+    ax_time.set_xlim(lo, hi)
+    if last:
+        ax_time.set_xlabel("time [s]")
     ax_time.set_ylabel("onset envelope D(t)")
 
     ax_int = ax_time.twinx()
@@ -205,6 +239,8 @@ def _build_figure(analysis: MusicAnalysis, title: str | None) -> Figure:
         ax_int.set_ylim(lo - pad, hi + 2 * pad)
     ax_int.set_ylabel("intensity (Eq. 21)", color="#b2182b")
     ax_int.tick_params(axis="y", colors="#b2182b")
+    if not last:
+        return
     handles, names = ax_time.get_legend_handles_labels()
     more_handles, more_names = ax_int.get_legend_handles_labels()
     ax_time.legend(
@@ -216,9 +252,6 @@ def _build_figure(analysis: MusicAnalysis, title: str | None) -> Figure:
         fontsize="small",
         frameon=False,
     )
-
-    fig.suptitle(_heading(analysis, title), fontsize="large")
-    return fig
 
 
 def plot_music_analysis(

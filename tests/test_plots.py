@@ -133,3 +133,24 @@ def test_rejects_a_bad_dpi(analysis: MusicAnalysis, tmp_path: Path, dpi: object)
     with pytest.raises(ParameterError, match="dpi"):
         plot_music_analysis(analysis, tmp_path / "plot.png", dpi=dpi)  # type: ignore[arg-type]
     assert os.listdir(tmp_path) == []
+
+
+def test_a_long_piece_gets_its_time_line_in_rows(tmp_path: Path) -> None:
+    """Three minutes in one 16-inch strip were an unreadable band: one row per minute."""
+    from offline.signals import drum_pattern
+
+    rng = np.random.default_rng(3)
+    y, _ = drum_pattern(120.0, 150.0, sr=22050, style="rock", rng=rng)
+    long = analyze_signal(y.astype(np.float32), sr=22050)
+    fig = plots._build_figure(long, None)
+    rows = [ax for ax in fig.axes if ax.get_ylabel() == "onset envelope D(t)"]
+    assert len(rows) == 3
+    spans = sorted(ax.get_xlim() for ax in rows)
+    assert spans[0][0] == 0.0 and spans[-1][1] == pytest.approx(long.duration_s)
+    assert all(hi - lo <= plots.TIME_ROW_S + 1e-6 for lo, hi in spans)
+    for fmt in ("pdf", "svg"):
+        plot_music_analysis(long, tmp_path / f"a.{fmt}")
+    assert (tmp_path / "a.pdf").read_bytes()[:5] == b"%PDF-"
+    assert b"<svg" in (tmp_path / "a.svg").read_bytes()[:500]
+    with pytest.raises(ParameterError, match="the format follows the name"):
+        plot_music_analysis(long, tmp_path / "a.jpg")
