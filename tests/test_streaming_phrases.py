@@ -251,7 +251,7 @@ def test_sigterm_during_play_saves_the_dance_so_far(tmp_path: Path, cache: str) 
         (["play", "{song}", "--fast", "--bvh", "nodir/x.bvh"], "nodir"),
         (["play", "{song}", "--fast", "--bvh", "x.bvh", "--bvh-fps", "0"], "--bvh-fps"),
         (["play", "{song}", "--fast", "--bvh", "{song}"], "input audio"),
-        (["render", "{song}", "-o", "x.mp4", "--bvh", "x.mp4"], "video's own path"),
+        (["render", "{song}", "-o", "x.mp4", "--bvh", "x.mp4"], "both name"),
         (["render", "{song}", "-o", "x.mp4", "--bvh", "{song}"], "input audio"),
     ],
 )
