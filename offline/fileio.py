@@ -27,6 +27,28 @@ from offline.errors import OutputError, ParameterError
 STDOUT: str = "-"
 """The output name that means standard output."""
 
+PLOT_FORMATS: tuple[str, ...] = ("png", "pdf", "svg")
+"""The formats a plot is written in, chosen by the file name's extension (here, not in
+``offline.plots``, so that the command line checks a name without importing matplotlib)."""
+
+
+def plot_format(path: str | os.PathLike[str]) -> str:
+    """The format of a plot file from its extension.
+
+    Raises
+    ------
+    ParameterError
+        An extension that is not one of :data:`PLOT_FORMATS`.
+    """
+    ext = Path(path).suffix.lower().lstrip(".")
+    if ext not in PLOT_FORMATS:
+        raise ParameterError(
+            f"plot {str(path)!r}: the format follows the name; end it in "
+            + ", ".join(f".{f}" for f in PLOT_FORMATS)
+        )
+    return ext
+
+
 _machine_stdout: IO[str] | None = None
 
 

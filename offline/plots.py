@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from offline import structure
 from offline.errors import ParameterError
-from offline.fileio import atomic_output, check_output_path
+from offline.fileio import atomic_output, check_output_path, plot_format
 from offline.motion.database import ClipAnalysis, MotionDatabase
 from offline.music import MusicAnalysis
 
@@ -306,27 +306,6 @@ def _check_plot_args(path: str | os.PathLike[str], dpi: int) -> None:
     plot_format(path)
     if isinstance(dpi, bool) or not isinstance(dpi, int | np.integer) or dpi <= 0:
         raise ParameterError(f"dpi must be a positive integer, got {dpi!r}")
-
-
-PLOT_FORMATS: tuple[str, ...] = ("png", "pdf", "svg")
-"""The formats a plot is written in, chosen by the file name's extension."""
-
-
-def plot_format(path: str | os.PathLike[str]) -> str:
-    """The format of a plot file from its extension.
-
-    Raises
-    ------
-    ParameterError
-        An extension that is not one of :data:`PLOT_FORMATS`.
-    """
-    ext = Path(path).suffix.lower().lstrip(".")
-    if ext not in PLOT_FORMATS:
-        raise ParameterError(
-            f"plot {str(path)!r}: the format follows the name; end it in "
-            + ", ".join(f".{f}" for f in PLOT_FORMATS)
-        )
-    return ext
 
 
 def _save(fig: Figure, path: str | os.PathLike[str], dpi: int) -> None:

@@ -453,10 +453,6 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise Terminated
 
 
-PLOT_FORMATS: tuple[str, ...] = (".png", ".pdf", ".svg")
-"""What ``--plot`` writes, chosen by the file name's extension (``offline.plots``, which
-is slow to import, checks the same)."""
-
 _TEXT_OUTPUT = {"synth": True}
 """Commands whose ``-o`` is text (a BVH file), and so may be ``-``; others write video."""
 
@@ -465,8 +461,7 @@ def _check_io(args: argparse.Namespace) -> bool:
     """Every output option against every input, before any work (offline.fileio.check_outputs).
 
     Returns whether a machine format goes to standard output."""
-    from offline.errors import ParameterError
-    from offline.fileio import check_outputs
+    from offline.fileio import check_outputs, plot_format
     from offline.motion.database import default_cache_dir
 
     def get(name: str) -> str | None:
@@ -493,10 +488,8 @@ def _check_io(args: argparse.Namespace) -> bool:
         ("motion cache", cache),
     ]
     to_stdout = check_outputs(outputs, inputs)
-    if plot is not None and Path(plot).suffix.lower() not in PLOT_FORMATS:
-        raise ParameterError(
-            f"--plot {plot!r}: the format follows the name; end it in {', '.join(PLOT_FORMATS)}"
-        )
+    if plot is not None:
+        plot_format(plot)
     return to_stdout
 
 

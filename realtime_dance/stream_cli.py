@@ -200,26 +200,12 @@ def _finish(stats: SessionStats, events: str | None) -> int:
 
 
 def _recorder(args: argparse.Namespace, picker: Picker) -> Recorder | None:
-    """The ``--bvh`` recorder of a session, its output path checked before anything starts."""
-    from offline.fileio import check_output_path
+    """The ``--bvh`` recorder of a session (its path was checked against the inputs and
+    the other outputs before anything started: ``realtime_dance.cli._check_io``)."""
     from realtime_dance.record import Recorder
 
     if args.bvh is None:
         return None
-    if args.bvh == "-":
-        raise ParameterError(
-            "--bvh - : the recording goes to a file; name one, e.g. --bvh take.bvh"
-        )
-    audio = getattr(args, "audio", None)
-    if audio is not None and Path(audio).resolve() == Path(args.bvh).resolve():
-        raise ParameterError(f"--bvh {args.bvh!r} is the input audio file; name another file")
-    check_output_path(args.bvh, what="BVH file")
-    if (
-        args.events is not None
-        and args.events != "-"
-        and Path(args.events).resolve() == Path(args.bvh).resolve()
-    ):
-        raise ParameterError(f"--bvh and --events both name {args.bvh!r}; give two files")
     return Recorder(picker, args.bvh_fps)
 
 
