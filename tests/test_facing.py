@@ -71,6 +71,37 @@ def test_a_spin_still_spins() -> None:
     assert turned >= 200.0
 
 
+def test_a_slow_spin_turns_all_the_way_and_ends_facing_front() -> None:
+    """The default library's jump turn spins 360 degrees at about 135 deg/s, slower than the
+    correction's own rate: it is a spin all the same, drawn whole, and it ends where it began
+    (before, the correction took 190 degrees of it and left the dancer facing away)."""
+    spin = np.linspace(0.0, -360.0, round(360 / 135 * FPS))
+    yaw = np.concatenate([np.zeros(60), spin, np.full(120, -360.0)])
+    out = np.unwrap(np.radians(_body_headings_deg(facing.face_front(_dancing(yaw)))))
+    turned = np.degrees(out.max() - out.min())
+    assert turned >= 350.0, turned
+    end = np.degrees(np.angle(np.exp(1j * out[-1])))
+    assert abs(end) <= 5.0, end
+
+
+def test_a_spin_is_a_long_turn_one_way() -> None:
+    """spin_mask: 360 degrees one way is a spin, a half turn is not, nor is a half turn there
+    and back (the net change across a run is what counts, runs split where the turn reverses)."""
+    dt = 1.0 / FPS
+    still = np.zeros(30)
+    spin = np.radians(np.concatenate([still, np.linspace(0.0, 360.0, 150), 360.0 + still]))
+    mask = facing.spin_mask(spin, dt)
+    assert mask[40:170].all() and not mask[:20].any() and not mask[-20:].any()
+    half = np.radians(np.concatenate([still, np.linspace(0.0, 180.0, 90), 180.0 + still]))
+    assert not facing.spin_mask(half, dt).any()
+    back = np.radians(
+        np.concatenate([still, np.linspace(0, 200, 90), np.linspace(200, 0, 90), still])
+    )
+    assert not facing.spin_mask(back, dt).any()
+    # the same turns both ways round
+    assert facing.spin_mask(-spin, dt)[40:170].all()
+
+
 def test_the_standing_foot_stays_planted() -> None:
     """Standing on the left foot, facing away: the correction turns the body about that
     foot, which stays within 1 cm, while the heading comes back by more than 40 degrees."""

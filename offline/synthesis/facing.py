@@ -13,13 +13,15 @@ so both paths add one correction, a yaw about the root joint, after the dance is
   :data:`DEAD_DEG` around the front, at a rate proportional to the excess
   (:data:`GAIN_PER_S`) and at most :data:`RATE_DEG_S` (or :data:`TURN_SHARE` of the
   clip's own turn rate while it turns faster): a twist or a look to the side is the clip's own and
-  stays; a clip that turns and stays turned is brought back within a second or two; a spin
-  still spins.
+  stays; a clip that turns and stays turned is brought back within a second or two;
+- a spin (a turn one way through :data:`SPIN_MIN_DEG` or more, :func:`spin_mask`) is left
+  alone, so it is drawn whole and ends where it began.
 
 The correction turns the body about its standing foot (:func:`steer_pivoted`), so a
-planted foot stays planted and the root's path bends around it. It is causal
-(:func:`steer_front` reads no future heading), so the streaming picker computes the same
-thing as each move is committed.
+planted foot stays planted and the root's path bends around it. :func:`steer_front` is
+causal; only :func:`spin_mask` reads ahead, to the end of a turn, which the streaming
+picker knows too: it computes the same correction as each move is committed, the move
+whole.
 """
 
 from __future__ import annotations
@@ -56,6 +58,25 @@ foot skating): uncorrected 0.27 / 0.30 / 0.13 (skating 0.129 / 0.269 / 0.000); w
 of the turn 0.67 / 0.51 / 0.85 (0.137 / 0.293 / 0.000); without 0.60 / 0.49 / 0.85; with
 0.6, 0.54 / 0.59 / 0.85. The salsa takes turn a quarter of the time and more, and
 stay below 80 %."""
+
+SPIN_RATE_DEG_S: float = 60.0
+"""A clip turning faster than this (smoothed over :data:`SPIN_SMOOTH_S`) is in a turn
+[degrees/s] (:func:`spin_mask`)..."""
+SPIN_MIN_DEG: float = 360.0 - DEAD_DEG
+"""...and a turn of at least this much in all, a full turn to within the dead zone, is a
+spin, which the correction leaves alone [degrees]: it ends where it began, so it needs no
+correction to face front again, and it is drawn whole. A 360-degree jump turn of the default
+library (135 deg/s) was opposed at :data:`RATE_DEG_S` and drawn as a turn of 163 degrees,
+which left the dancer facing away for the 2-3 s the correction then took. A partial turn
+(a half turn that stays, a turn and back) is still brought back to the front as before:
+left alone it would end facing away. Measured on the offline default dances (share of
+frames within 60 degrees of the camera): coconut_run2 0.79 -> 0.84, keep_on_rolling 0.835
+-> 0.840, harp_harmony and tttheme2 unchanged (0.87, 0.83); with 270 degrees, harp_harmony
+fell to 0.77 (its step turns of 330 degrees there and back were left alone)."""
+SPIN_SMOOTH_S: float = 0.15
+"""Window of the turn rate's running mean in :func:`spin_mask` [s]."""
+SPIN_GAP_S: float = 0.25
+"""A pause in a turn shorter than this does not end it [s]."""
 
 SPIN_MATCH_DEG_S: float = 180.0
 """A seam between two clips needs their headings turning at rates this close [degrees/s]
@@ -110,11 +131,70 @@ def headings_rad(root_quats: np.ndarray, rest_rad: float) -> np.ndarray:
     return np.angle(np.exp(1j * h))
 
 
+def spin_mask(headings: np.ndarray, dt_s: float) -> np.ndarray:
+    """Which samples of a heading ``(T,)`` [rad] (every ``dt_s`` [s]) are inside a spin.
+
+    A turn is a run of samples turning one way faster than :data:`SPIN_RATE_DEG_S` (the
+    rate's running mean over :data:`SPIN_SMOOTH_S`), pauses shorter than
+    :data:`SPIN_GAP_S` included, a turn the other way not; a turn through
+    :data:`SPIN_MIN_DEG` or more is a spin. It reads the whole array (a turn's end decides
+    it), which both callers have: the offline dance whole, the streaming picker each
+    committed move to its end.
+
+    Returns
+    -------
+    np.ndarray [shape=(T,)], bool
+    """
+    h = np.unwrap(np.asarray(headings, dtype=np.float64))
+    out = np.zeros(h.size, dtype=bool)
+    if h.size < 2 or not dt_s > 0:
+        return out
+    k = max(1, round(SPIN_SMOOTH_S / dt_s))
+    rate = np.convolve(np.gradient(h) / dt_s, np.full(k, 1.0 / k), mode="same")
+    fast = np.radians(SPIN_RATE_DEG_S)
+    gap = max(1, round(SPIN_GAP_S / dt_s))
+    for sign in (1.0, -1.0):  # a turn one way, then back, is two turns
+        idx = np.flatnonzero(sign * rate > fast)
+        if idx.size == 0:
+            continue
+        # close short pauses, unless the body turned the other way in between
+        apart = np.diff(idx) > 1
+        for j in np.flatnonzero(apart):
+            a, b = idx[j], idx[j + 1]
+            if b - a > gap or np.any(-sign * rate[a:b] > fast):
+                continue
+            apart[j] = False
+        breaks = np.flatnonzero(apart)
+        starts = np.concatenate([[idx[0]], idx[breaks + 1]])
+        ends = np.concatenate([idx[breaks], [idx[-1]]])
+        for a, b in zip(starts, ends, strict=True):
+            if sign * (h[b] - h[a]) >= np.radians(SPIN_MIN_DEG):
+                out[a : b + 1] = True
+    return out
+    rate = np.abs(np.gradient(h)) / dt_s
+    k = max(1, round(SPIN_SMOOTH_S / dt_s))
+    rate = np.convolve(rate, np.full(k, 1.0 / k), mode="same")
+    turning = rate > np.radians(SPIN_RATE_DEG_S)
+    # close short pauses, then judge each run by the heading change across it
+    gap = max(1, round(SPIN_GAP_S / dt_s))
+    idx = np.flatnonzero(turning)
+    if idx.size == 0:
+        return out
+    breaks = np.flatnonzero(np.diff(idx) > gap)
+    starts = np.concatenate([[idx[0]], idx[breaks + 1]])
+    ends = np.concatenate([idx[breaks], [idx[-1]]])
+    for a, b in zip(starts, ends, strict=True):
+        if abs(h[b] - h[a]) >= np.radians(SPIN_MIN_DEG):
+            out[a : b + 1] = True
+    return out
+
+
 def steer_front(
     headings: np.ndarray,
     dt_s: float,
     c0_rad: float = 0.0,
     weight: np.ndarray | None = None,
+    spin: np.ndarray | None = None,
 ) -> np.ndarray:
     """The correction ``c`` [rad] for a heading sampled every ``dt_s`` [s], from ``c0_rad``.
 
@@ -131,6 +211,8 @@ def steer_front(
         The correction before the first sample (continuity across calls).
     weight : np.ndarray [shape=(T,)] in [0, 1], optional
         Scales each step (:func:`motion_weight`: no correction while the body is still).
+    spin : np.ndarray [shape=(T,)], bool, optional
+        Samples inside a spin (:func:`spin_mask`), where the correction holds still.
 
     Returns
     -------
@@ -146,6 +228,8 @@ def steer_front(
     step = np.maximum(np.radians(RATE_DEG_S) * dt_s, TURN_SHARE * turn)
     if weight is not None:
         step = step * np.clip(np.asarray(weight, dtype=np.float64), 0.0, 1.0)
+    if spin is not None:
+        step = np.where(np.asarray(spin, dtype=bool), 0.0, step)
     c = float(c0_rad)
     for k in range(h.size):
         d = float(np.angle(np.exp(1j * (h[k] - c))))
@@ -246,7 +330,7 @@ def steer_pivoted(
         shift0_m = f[0] - quat_apply(yaw_quats(np.array(-c0_rad)), f[0])
     elif shift0_m is None:
         raise ParameterError("steer_pivoted: shift0_m must come with c0_rad")
-    c = steer_front(headings, dt_s, c0_rad, weight)
+    c = steer_front(headings, dt_s, c0_rad, weight, spin_mask(headings, dt_s))
     f_prev = np.concatenate([f[:1] if pivot0_m is None else np.asarray(pivot0_m)[None], f[:-1]])
     c_prev = np.concatenate([[c0_rad], c[:-1]])
     step = quat_apply(yaw_quats(-c_prev), f_prev) - quat_apply(yaw_quats(-c), f_prev)

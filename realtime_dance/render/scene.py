@@ -57,18 +57,21 @@ FRAME_SHARE = 0.705
 envelope only errs smaller)."""
 FRAME_WIDTH_SHARE = 0.9
 """...and at most this share of the frame's width."""
-EXTENT_RELEASE_S = 0.15
+EXTENT_RELEASE_S = 0.1
 """Time constant at which the framed size shrinks after arms come down [s] (it grows at
 once)."""
 ZOOM_OUT_S = 0.05
-ZOOM_IN_S = 0.25
+ZOOM_IN_S = 0.2
 """Time constants of the camera distance: out at once, so nothing leaves the frame; in a
 little slower [s]. Measured on three dances at 1280x720, 30 fps (a streamed and an offline
 default-library dance, an offline CMU salsa dance): the pose's height 60-75 % of the frame
 on 99 / 100 / 98 % of the frames, every point inside on all; with a 2 s release and 1.5 s
 in, 84 / 92 / 80 %; with 0.3 s both ways 97 / 99 / 96 %, but 92 % on two offline dances
 of `benchmarks/readable.py`, whose poses crouch and open within a beat. The price of the
-15 % band: the zoom follows the pose's height within a fifth of a second."""
+15 % band: the zoom follows the pose's height within a fifth of a second. With 0.15 s
+release and 0.25 s in, the offline default dance of ``ultimate_run`` (crouches of a fifth
+of the height within a beat) was in the band on 94.7 % of its frames; with 0.1 s and 0.2 s,
+97.1 %, the camera's 95th-percentile zoom speed 66 %/s of its distance against 60."""
 FLOOR_RISE_M_S = 0.01
 """How fast the drawn floor may rise to the lowest point [m/s] (it sinks at once): a jump
 does not lift the floor."""
