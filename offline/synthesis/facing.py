@@ -171,22 +171,6 @@ def spin_mask(headings: np.ndarray, dt_s: float) -> np.ndarray:
             if sign * (h[b] - h[a]) >= np.radians(SPIN_MIN_DEG):
                 out[a : b + 1] = True
     return out
-    rate = np.abs(np.gradient(h)) / dt_s
-    k = max(1, round(SPIN_SMOOTH_S / dt_s))
-    rate = np.convolve(rate, np.full(k, 1.0 / k), mode="same")
-    turning = rate > np.radians(SPIN_RATE_DEG_S)
-    # close short pauses, then judge each run by the heading change across it
-    gap = max(1, round(SPIN_GAP_S / dt_s))
-    idx = np.flatnonzero(turning)
-    if idx.size == 0:
-        return out
-    breaks = np.flatnonzero(np.diff(idx) > gap)
-    starts = np.concatenate([[idx[0]], idx[breaks + 1]])
-    ends = np.concatenate([idx[breaks], [idx[-1]]])
-    for a, b in zip(starts, ends, strict=True):
-        if abs(h[b] - h[a]) >= np.radians(SPIN_MIN_DEG):
-            out[a : b + 1] = True
-    return out
 
 
 def steer_front(
