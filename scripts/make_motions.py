@@ -405,6 +405,16 @@ GROOVE_DEG = 10.0
 """The groove: how far the chest circles [deg] (60 % of it in the abdomen, 40 % in the
 chest), to the right and the left on alternate keys, forward and back between them;
 before it the trunk bent less than 4 degrees in 10 of the 18 moves."""
+GROOVE_EASE_KEY_S = 0.5
+"""Keys closer than this [s] (above 120 BPM, a key per beat) slow the groove into them too,
+in proportion (at 180 BPM by a third of the way to a full minimum-jerk ease; the circle
+keeps its size). At an even speed the groove grows with the tempo while the body's slowing
+into its keys does not, and at fast tempi it filled the accents in: the independent
+joint-speed detector (:func:`offline.metrics.motion_beats`) found a stop at 0.12 of
+``shoulder_shimmy_192bpm``'s keys and at 0.84 of all the library's, 0.89 with this (and
+the bounce no longer written at 150 BPM). Eased all the way at every tempo it found 0.98,
+but the body then all but stopped on its keys (joint speed at the accents 0.08 of its
+peak, where the library aims at 0.25-0.6); this keeps the median at 0.25."""
 
 
 FOLLOW = (
@@ -673,10 +683,14 @@ def build(ch: Choreo, fps: float, rng: np.random.Generator) -> Built:
             p[k] = p[k] * (1.0 + 0.05 * rng.uniform(-1.0, 1.0))
     # the groove: the chest circles, to the right on one key and to the left on the next,
     # forward and back in between, faded in and out over the first and last key. Bent
-    # alike both ways it turns at an even speed (a body roll): the trunk is still moving
+    # alike both ways it turns at an even speed up to 120 BPM (a body roll, eased into the
+    # keys above it, :data:`GROOVE_EASE_KEY_S`): the trunk is still moving
     # through each accent while the legs and arms slow into it, and it adds no stop of
     # its own off the beat (a rock forward and back alone would stop between the keys)
-    phase = np.pi * times / key_s
+    u = times / key_s
+    ease_share = 1.0 - min(1.0, key_s / GROOVE_EASE_KEY_S)
+    whole = np.floor(u)
+    phase = np.pi * (whole + (1.0 - ease_share) * (u - whole) + ease_share * ease(u - whole))
     for joint, share in (("abd", 0.6), ("chest", 0.4)):
         amp = share * GROOVE_DEG * ch.groove * fade
         p[f"{joint}_side"] = p[f"{joint}_side"] + amp * np.cos(phase)

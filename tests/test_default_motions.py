@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from offline.metrics import motion_beats
 from offline.motion.bvh import read_bvh
 from offline.motion.skeleton import Motion
 
@@ -330,6 +331,29 @@ def test_the_body_slows_into_every_key_pose(library: list[Clip]) -> None:
                 f"{c.name}: at {b:.3f} s the body does not slow down "
                 f"({best * m.fps:.2f} vs {around.max() * m.fps:.2f} rad/s)"
             )
+
+
+VISIBLE_MIN = 0.5
+"""Share of a clip's inner key-poses (all but its first and last) at which the independent
+joint-speed detector (:func:`offline.metrics.motion_beats`) finds a stop ..."""
+VISIBLE_MEAN_MIN = 0.88
+"""... and of all the library's inner key-poses. Before the groove eased into the keys at
+fast tempi (``GROOVE_EASE_KEY_S`` in ``scripts/make_motions.py``): 0.83 of all, 0.06 of
+``bounce_150bpm``'s and 0.12 of ``shoulder_shimmy_192bpm``'s, so that the body as drawn
+was not on the beat where the analysis said; now 0.89, and 0.56 at the least."""
+
+
+def test_the_key_poses_are_stops_a_viewer_sees(library: list[Clip]) -> None:
+    hits = []
+    for c in library:
+        keys = np.asarray(c.entry["beats_s"], dtype=float)[1:-1]
+        stops = motion_beats(c.motion)
+        assert stops.size, c.name
+        near = np.min(np.abs(keys[:, None] - stops[None, :]), axis=1) <= 0.05
+        assert near.mean() >= VISIBLE_MIN, f"{c.name}: stops at {near.mean():.2f} of its keys"
+        hits.append(near)
+    share = float(np.concatenate(hits).mean())
+    assert share >= VISIBLE_MEAN_MIN, f"stops at {share:.3f} of the key-poses"
 
 
 def test_intensity_labels_follow_the_motion(library: list[Clip]) -> None:
