@@ -411,10 +411,10 @@ in proportion (at 180 BPM by a third of the way to a full minimum-jerk ease; the
 keeps its size). At an even speed the groove grows with the tempo while the body's slowing
 into its keys does not, and at fast tempi it filled the accents in: the independent
 joint-speed detector (:func:`offline.metrics.motion_beats`) found a stop at 0.12 of
-``shoulder_shimmy_192bpm``'s keys and at 0.84 of all the library's, 0.89 with this (and
+``shoulder_shimmy_192bpm``'s keys and at 0.83 of all the library's, 0.89 with this (and
 the bounce no longer written at 150 BPM). Eased all the way at every tempo it found 0.98,
 but the body then all but stopped on its keys (joint speed at the accents 0.08 of its
-peak, where the library aims at 0.25-0.6); this keeps the median at 0.25."""
+peak, where the library aims at 0.25-0.6); this keeps the median in that range (0.27)."""
 
 
 FOLLOW = (
