@@ -28,7 +28,11 @@ jumps (check >= 4 beats), from the events; beat alignment music -> motion and mo
 music of the joint-speed motion beats (``offline.metrics.motion_beats``, an independent
 detector) against the annotated beats after 5 s (check: streamed >= offline - 0.05); foot
 skating (check: <= offline + 0.02); the largest per-frame joint displacement of the drawn
-dance against the 99th percentile of the source clips' at the same frame rate (check: <=).
+dance against the 99th percentile of the source clips' at the same frame rate (check: <=);
+*pace*, the share of seams where the drawn body's mean joint speed over the beat after the
+seam is more than 1.5x (or less than 1/1.5) that over the beat before (no check: a jolt a
+viewer sees; streamed seams from the events, offline ones where ``dance synth --report``
+starts a piece in another clip or elsewhere in the same one).
 """
 
 from __future__ import annotations
@@ -411,6 +415,34 @@ def seam_jump(motion, seams_s: np.ndarray, half_s: float = 0.25) -> float:  # ty
     return float(fj[near].max()) if near.any() else 0.0
 
 
+def pace_jolts(motion, seams_s: np.ndarray, period_s: float) -> float:  # type: ignore[no-untyped-def]
+    """Share of ``seams_s`` where the mean joint speed over the ``period_s`` after the seam
+    is more than 1.5x, or less than 1 / 1.5, that over the ``period_s`` before (NaN
+    without seams)."""
+    v = metrics.joint_speed(motion)
+    n = max(1, round(period_s * motion.fps))
+    ratios = [
+        v[f : f + n].mean() / max(v[f - n : f].mean(), 1e-9)
+        for f in (round(float(s) * motion.fps) for s in seams_s)
+        if n <= f <= v.size - n
+    ]
+    if not ratios:
+        return float("nan")
+    return float(np.mean(np.abs(np.log(np.maximum(ratios, 1e-9))) > np.log(1.5)))
+
+
+def report_seams(report: dict) -> np.ndarray:
+    """Start times [s] of the offline pieces that do not carry on the previous one's clip
+    where it stopped (``dance synth --report``)."""
+    pieces = report["pieces"]
+    out = []
+    for prev, p in itertools.pairwise(pieces):
+        carried = prev["clip_start_s"] + prev["stretch"] * (prev["end_s"] - prev["start_s"])
+        if p["clip"] != prev["clip"] or abs(p["clip_start_s"] - carried) >= 1e-2:
+            out.append(p["start_s"])
+    return np.asarray(out)
+
+
 def drawn_scores(motion, truth: np.ndarray) -> dict[str, float]:  # type: ignore[no-untyped-def]
     """Alignment both ways (truth after :data:`AFTER_S`), skating and largest frame jump."""
     mb = metrics.motion_beats(motion)
@@ -444,8 +476,10 @@ def phrases(data: Path, cache: Path, n_pieces: int) -> None:
                 cmd = [*DANCE, "play", str(path), "--fast", "--events", str(ev_path)]
                 cmd += ["--bvh", str(bvh), "--bvh-fps", f"{RECORD_FPS:g}", *lib]
                 subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
-                cmd = [*DANCE, "synth", str(path), "-o", str(off_bvh), *lib]
-                subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
+                report = Path(tmp) / "o.json"
+                cmd = [*DANCE, "synth", str(path), "-o", str(off_bvh), "--report", str(report)]
+                subprocess.run([*cmd, *lib], check=True, capture_output=True, cwd=ROOT)
+                off_seams = report_seams(json.loads(report.read_text()))
                 events = read_events(ev_path)
                 streamed = read_bvh(bvh)
                 offline = read_bvh(off_bvh)
@@ -453,6 +487,9 @@ def phrases(data: Path, cache: Path, n_pieces: int) -> None:
             per_beat, run, _beats = jump_stats(events)
             s, o = drawn_scores(streamed, truth), drawn_scores(offline, truth)
             s_seam = seam_jump(streamed, seam_times(events))
+            period = float(np.median(np.diff(truth)))
+            pace_s = pace_jolts(streamed, seam_times(events), period)
+            pace_o = pace_jolts(offline, off_seams, period)
             met["jumps"] += per_beat <= 0.25
             met["run"] += run >= 4
             met["align"] += s["m2m"] >= o["m2m"] - 0.05 and s["mo2mu"] >= o["mo2mu"] - 0.05
@@ -472,12 +509,14 @@ def phrases(data: Path, cache: Path, n_pieces: int) -> None:
                     fmt(100 * s["jump"], ".1f"),
                     fmt(100 * s_seam, ".1f"),
                     fmt(100 * o["jump"], ".1f"),
+                    fmt(100 * pace_s, ".0f"),
+                    fmt(100 * pace_o, ".0f"),
                 ]
             )
         n = len(rows)
         print(f"(f) Phrases: the streamed dance as drawn ({RECORD_FPS:g} fps), {name} library")
         heads = ["piece", "jumps %", "run beats", "align s", "align off", "skate s", "skate off"]
-        heads += ["max jump cm", "at seams cm", "off cm"]
+        heads += ["max jump cm", "at seams cm", "off cm", "pace s %", "pace off %"]
         print(table(heads, rows))
         print(
             f"checks met: jumps <= 25 % {met['jumps']}/{n}; median run >= 4 beats {met['run']}/{n};"
@@ -489,6 +528,8 @@ def phrases(data: Path, cache: Path, n_pieces: int) -> None:
             " dance; at seams: within 0.25 s of a jump.\n"
             "align: music -> motion / motion -> music (sigma 50 ms, after 5 s); s = streamed,"
             " off = dance synth of the same song.\n"
+            "pace: seams where the drawn mean joint speed over the beat after the seam is more"
+            " than 1.5x (or under 1/1.5) that over the beat before [%].\n"
         )
 
 

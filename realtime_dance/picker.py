@@ -155,6 +155,17 @@ a beat), longer where the poses are far apart, up to what :meth:`Picker.settle` 
 allowed (the session: within two beats of the music's end)."""
 REST_HOLD_S: float = 3600.0
 """Provisional length of a rest [s]: it lasts until a beat is published again."""
+SPEED_WEIGHT: float = 1.0
+"""Cost per unit of ``|log(v_in / v_out)|`` beyond :data:`SPEED_FREE` in a jump's choice,
+``v`` the mean joint speed of the beat before and after the seam as drawn [m/s]: a jump
+from jumping jacks into a sway (or back) is a jolt a viewer sees, and it hides the stop on
+the seam's beat from the eye. On four of the annotated pieces (``dance play --fast``, the
+drawn motion), 27 of 127 seams changed the speed by more than 2x, and the joint-speed
+detector (``offline.metrics.motion_beats``) found no stop within 100 ms of 81 % of those
+seams' beats, against 2 % where the speed changed by less than 1.35x; with this term 3 of
+126 seams changed it by 2x (benchmarks/streaming.py (f), "pace")."""
+SPEED_FREE: float = 0.25
+"""Change of speed across a seam that costs nothing (``|log|``; 0.25 is about 1.3x)."""
 STOP_WEIGHT: float = 2.0
 """Cost of a jump to a clip per share of its key-poses that are no visible stop: not
 within :data:`STOP_WINDOW_S` of a minimum of its joint speed
@@ -406,6 +417,29 @@ class Picker:
                 inten[pos + k - 1] = inten[pos + k - 2] if k > 1 else 0.0
             pos += k
         self._intensity = inten
+        # mean joint speed of the interval each node opens, in clip time [m/s]
+        from offline.metrics import joint_speed
+
+        speed = np.zeros(n)
+        pos = 0
+        for c in db.clips:
+            k = c.features.keyposes.size
+            if k > 1 and c.motion.n_frames > 1:
+                v = joint_speed(c.motion)  # (n_frames,)
+                f = np.clip(np.round(np.asarray(c.features.keyposes_s) * c.motion.fps), 0, v.size)
+                f = f.astype(np.int64)
+                for i in range(k - 1):
+                    lo, hi = f[i], max(f[i + 1], f[i] + 1)
+                    speed[pos + i] = float(v[lo:hi].mean()) if lo < v.size else 0.0
+            pos += k
+        self._speed = speed
+        # ... and over `span` consecutive intervals, per span 1..MAX_SPAN (MAX_SPAN, n)
+        self._span_speed = np.stack(
+            [
+                np.mean([np.roll(speed, -m) for m in range(k)], axis=0)
+                for k in range(1, MAX_SPAN + 1)
+            ]
+        )
 
         # measured once when the library analysed the clip (ClipAnalysis.foot_skating)
         self._skate = SKATE_WEIGHT * np.array([c.foot_skating for c in db.clips])
@@ -582,6 +616,7 @@ class Picker:
         now_s: float,
         start_s: float | None = None,
         exclude: frozenset[int] = frozenset(),
+        speed_before: float | None = None,
     ) -> tuple[int, int, float, str, int]:
         """(start node, beats, stretch, kind, span) of the next move from closing node ``node``.
 
@@ -590,7 +625,9 @@ class Picker:
         repeat rule, :data:`MAX_RUN_S`, an intensity change of :data:`CHANGE_Q`). Else an
         edge of the graph (pose and velocity close, Eq. 23-24) to the node whose next
         key-pose fits best, nearest in intensity, least used, with a long run ahead
-        (:data:`RUNWAY_KEYS`); with no edge, the clip plays on after all.
+        (:data:`RUNWAY_KEYS`) and, given ``speed_before`` (the drawn mean joint speed of the
+        move that ends at ``node`` [m/s]), close to it in speed (:data:`SPEED_WEIGHT`); with
+        no edge, the clip plays on after all.
 
         ``span`` is how many key-pose intervals the move plays (the key-poses inside it fall
         between the beats; dense clips, such as motion capture with 2-3 key-poses a
@@ -638,8 +675,15 @@ class Picker:
             ok = (s >= WIDE_MIN) & (s <= WIDE_MAX)
             with np.errstate(divide="ignore", invalid="ignore"):  # inf gaps: no next key-pose
                 outside = np.maximum(np.log(s / STRETCH_MAX), np.log(STRETCH_MIN / s)).clip(0.0)
+            if speed_before is not None and speed_before > 0:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    jolt = np.abs(np.log(self._span_speed[span - 1, cands] * s / speed_before))
+                jolt = SPEED_WEIGHT * np.nan_to_num(jolt - SPEED_FREE, nan=0.0).clip(0.0)
+            else:
+                jolt = np.zeros(cands.size)
             cost = (
                 np.abs(self._quantile[cands] - quantile)
+                + jolt
                 + STRETCH_WEIGHT * np.abs(np.log(s))
                 + OUTSIDE_WEIGHT * outside
                 + np.where(is_recent, 1.0, 0.0)
@@ -748,6 +792,10 @@ class Picker:
     ) -> Move:
         prev = self.moves[-1] if self.moves else None
         node = prev.node if prev is not None else None
+        speed_before = None
+        if prev is not None and prev.kind != "rest" and 0 <= prev.start_node < prev.node:
+            played = self._speed[prev.start_node : prev.node]
+            speed_before = float(played.mean()) * prev.stretch
         if idle:
             if node is not None and self._usable[node]:
                 start, beats, s, kind, span = node, 1, 1.0, "idle", 1
@@ -755,7 +803,9 @@ class Picker:
                 start, beats, s, kind, span = self._choose(node, period_s, 0.0, now_s, start_s)
                 s, kind = 1.0, "idle"
         else:
-            start, beats, s, kind, span = self._choose(node, period_s, quantile, now_s, start_s)
+            start, beats, s, kind, span = self._choose(
+                node, period_s, quantile, now_s, start_s, speed_before=speed_before
+            )
         move = self._build(prev, start, beats, s, kind, span, start_s, now_s)
         if move.seam is not None and not idle and prev is not None and prev.kind != "rest":
             # a seam whose blend would turn a joint faster than SEAM_PEAK_DEG_S: another
@@ -768,7 +818,9 @@ class Picker:
             tried = [(excess(move), move)]
             excluded = {start}
             while tried[-1][0] > 0.0 and len(tried) < SEAM_TRIES:
-                alt = self._choose(node, period_s, quantile, now_s, start_s, frozenset(excluded))
+                alt = self._choose(
+                    node, period_s, quantile, now_s, start_s, frozenset(excluded), speed_before
+                )
                 if alt[0] in excluded:
                     break
                 excluded.add(alt[0])

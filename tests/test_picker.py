@@ -213,3 +213,48 @@ def test_seams_never_change_what_was_drawn_and_keep_the_stops(library: tuple) ->
     elsewhere = np.mean([np.min(np.abs(stops - b)) <= 0.05 for b in others])
     # measured: 0.89 at the seams, 0.93 at the other beats
     assert at_seams >= 0.75 and at_seams >= elsewhere - 0.15, (at_seams, elsewhere)
+
+
+def _seam_jolts(picker: Picker, beats: np.ndarray, music: np.ndarray) -> tuple[float, int]:
+    """(share of seams where the drawn mean joint speed over the beat after the seam is
+    more than 1.5x that over the beat before, or less than 1/1.5; number of seams)."""
+    from offline.metrics import joint_speed
+    from realtime_dance.record import Recorder
+
+    rec = Recorder(picker, 60.0)
+    period = float(beats[1] - beats[0])
+    seams = []
+    for i, b in enumerate(beats):
+        now = float(b) - LEAD_S
+        rec.until(now)
+        move = picker.on_beat(float(b), period, float(music[i]), now)
+        if move is not None and move.seam is not None:
+            seams.append(move.start_s)
+    rec.finish(float(beats[-1]))
+    v = joint_speed(rec.motion())
+    n = round(period * 60.0)
+    ratios = [
+        v[f : f + n].mean() / v[f - n : f].mean()
+        for f in (round(s * 60.0) for s in seams)
+        if n <= f <= v.size - n
+    ]
+    jolt = np.abs(np.log(np.asarray(ratios))) > np.log(1.5)
+    return float(np.mean(jolt)), len(ratios)
+
+
+def test_seams_keep_the_pace(library: tuple, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 13: a jump goes on at about the speed the body had (SPEED_WEIGHT). Measured on
+    the drawn motion: a music intensity that wanders beat to beat (the running quantile of
+    a steady song does) had the picker jump from jumping jacks into a sway and back, more
+    than a quarter of its seams changing the body's speed by more than 1.5x."""
+    import realtime_dance.picker as P
+
+    rng = np.random.default_rng(3)
+    beats = 1.0 + 0.5 * np.arange(200)
+    music = 2.6 + 0.3 * rng.standard_normal(beats.size)
+    share, n = _seam_jolts(_picker(library), beats, music)
+    monkeypatch.setattr(P, "SPEED_WEIGHT", 0.0)
+    share0, n0 = _seam_jolts(_picker(library), beats, music)
+    assert n >= 15 and n0 >= 15, (n, n0)
+    # measured: 0.04 of 47 seams, 0.29 of 49 without the speed term
+    assert share <= 0.15 and share0 >= share + 0.15, (share, share0)
