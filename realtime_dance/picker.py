@@ -28,9 +28,10 @@ picker
    motion intensity (Eq. 6) is nearest to the running music intensity (Eq. 21; both as
    quantiles, as the histograms of Eq. 25), not a repeat, least used in the last minute
    (:data:`USAGE_WEIGHT`), with a long run ahead (:data:`RUNWAY_KEYS`), in a clip whose
-   key-poses are visible stops (:data:`STOP_WEIGHT`) and whose feet do not slide
-   (:data:`SKATE_WEIGHT`). Its end is provisional (one period later) until the next beat
-   is published.
+   key-poses are visible stops (:data:`STOP_WEIGHT`), whose feet do not slide
+   (:data:`SKATE_WEIGHT`), and that goes on at about the pace the body had
+   (:data:`SPEED_WEIGHT`: not from jumping jacks into a sway). Its end is provisional
+   (one period later) until the next beat is published.
 
 Fallbacks, so that it never stalls, each honouring the repeat rule where it can: no edge
 fits the stretch: the clip plays on if it can, else the nearest stretch among the edges
