@@ -104,7 +104,25 @@ FREE_DECAY: float = 0.55
 (with 0.85, as after them, an off-beat intro was left 5 beats after the band came in; with
 0.55, 3, and the mean F of the ten reference pieces went from 0.969 to 0.971)."""
 FREE_RATIO: float = 1.2
-"""During :data:`FREE_S`, another grid's comb must beat the current one's by this ratio."""
+"""During :data:`FREE_S`, another grid's comb must beat the current one's by this ratio..."""
+FREE_EVIDENCE_S: float = 1.2
+"""... on the beats in a row of at least this long (at most :data:`FREE_AFTER` beats) [s],
+unless the music has just grown (:data:`RISE_RATIO`). Taken at once on one beat, as
+before, a grid a loud off-beat figure had pulled off the beat for one comb moved the
+right grid away: coconut_run2 (180 BPM) went off the beat 0.8 s after its tempo was found,
+for 1.8 s; no_work_song_redfarn at 6.5 s for 4.4 s; ultimate_run's first grid was left
+and retaken for 5 s (replaying the ten reference pieces' envelopes: mean trimmed F 0.976
+-> 0.979, median lock-in 2.82 -> 2.42 s). The price is an off-beat intro that ends
+without a rise: harp_harmony's lock-in 10.2 -> 14.8 s (F 0.960 -> 0.924)."""
+FREE_AFTER: int = 3
+"""Most beats in a row a free switch needs (see :data:`FREE_EVIDENCE_S`)."""
+RISE_S: float = 2.0
+"""The music has just grown when the mean onset envelope of the last :data:`RISE_S` ..."""
+RISE_RATIO: float = 1.2
+"""... is this many times that of the :data:`RISE_BEFORE_S` before (the band coming in
+after an intro): then the newest bars decide on one beat. The synthetic off-beat intros
+grow 1.5-2x at the band's entry."""
+RISE_BEFORE_S: float = 4.0
 JUDGE_RATIO: float = 1.15
 """After :data:`FREE_S`, another grid's comb must beat the current one's by this ratio..."""
 JUDGE_AFTER: int = 2
@@ -460,8 +478,9 @@ class OnlineBeatTracker:
         within +-:data:`JUDGE_LOCAL`; the thirds only in swung time), and the long comb:
         :func:`offline.rhythm.pulse_train_means` over all of :data:`LONG_S` at each
         grid, every beat alike. While :attr:`free` the best grid wins the short comb
-        (its newest beats weighted more, :data:`FREE_DECAY`) by :data:`FREE_RATIO` and is
-        taken at once; later another grid must win it by
+        (its newest beats weighted more, :data:`FREE_DECAY`) by :data:`FREE_RATIO` on the
+        beats in a row of :data:`FREE_EVIDENCE_S` (at most :data:`FREE_AFTER`), or on one
+        beat when the music has just grown (:meth:`_risen`); later another grid must win it by
         :data:`JUDGE_RATIO` on :data:`JUDGE_AFTER` beats in a row *and* lead the long
         comb. The long comb is what tells an off-beat intro (little history, soon
         outweighed by the band) from a syncopated passage mid-song (a minute of
@@ -494,12 +513,26 @@ class OnlineBeatTracker:
         self._votes = np.where(won, self._votes + 1, 0)
         if not won[best]:
             return 0.0
-        if free or (self._votes[best] >= JUDGE_AFTER and long[1 + best] > long[0]):
+        if free:
+            need = min(FREE_AFTER, int(np.ceil(FREE_EVIDENCE_S * self.fps / period)))
+            take = bool(self._votes[best] >= need or self._risen())
+        else:
+            take = bool(self._votes[best] >= JUDGE_AFTER and long[1 + best] > long[0])
+        if take:
             shift = float(self._offsets[best])
             self._votes[:] = 0
             self.phase_switches += 1
             return shift
         return 0.0
+
+    def _risen(self) -> bool:
+        """Whether the music has just grown (:data:`RISE_RATIO`): new instruments came in."""
+        k, b = round(RISE_S * self.fps), round(RISE_BEFORE_S * self.fps)
+        n = min(k + b, self._active, self.n_frames)
+        if n < 2 * k:
+            return False
+        h = self._history(n)
+        return float(h[-k:].mean()) >= RISE_RATIO * max(float(h[:-k].mean()), 1e-9)
 
     def _predict(self, x: np.ndarray, first: int, lo: float, hi: float, period: float) -> float:
         """The best next beat in ``[lo, hi]`` frames from the comb and the continuity penalty."""
