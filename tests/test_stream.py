@@ -435,3 +435,42 @@ def test_running_intensity_is_eq21_over_the_window(song: np.ndarray) -> None:
     quiet = StreamAnalyzer(SR)
     quiet.push(0.1 * song)
     assert quiet.intensity.value() == pytest.approx(want - 2.0, abs=1e-3)  # Eq. 21: log10 of power
+
+
+def _with_offbeat_figure(bpm: float, hits: int, at_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """A rock beat with a loud figure (a tone and noise burst) on the "and" of ``hits``
+    beats from the beat nearest ``at_s``, normalised to full scale."""
+    y, truth = drum_pattern(bpm, 16.0, sr=SR, phase_s=0.21, rng=np.random.default_rng(11))
+    y = y.copy()
+    n = int(0.08 * SR)
+    t = np.arange(n) / SR
+    noise = np.random.default_rng(1).standard_normal(n)
+    stab = (np.sin(2 * np.pi * 180.0 * t) + 0.5 * noise) * np.exp(-t / 0.03)
+    first = truth[np.argmin(np.abs(truth - at_s))]
+    for k in range(hits):
+        s = int((first + (k + 0.5) * 60.0 / bpm) * SR)
+        y[s : s + n] += stab
+    return (y / np.max(np.abs(y))).astype(np.float32), truth
+
+
+def test_a_loud_offbeat_figure_in_the_first_bars_does_not_move_the_grid(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Issue 11: during the free first bars another grid must win for FREE_EVIDENCE_S
+    (here 3 beats), so two loud off-beat stabs at 5 s leave the grid where it is; taken on
+    one beat (FREE_AFTER = 1, as before), they pulled it off the beat and back."""
+    import realtime_dance.stream.beats as beats_mod
+
+    y, truth = _with_offbeat_figure(120.0, 2, 5.0)
+
+    def track() -> tuple[int, int]:
+        an = StreamAnalyzer(SR)
+        t = np.array([b.t_s for b in an.push(y)])
+        t = t[(t > 3.0) & (t < truth[-1])]
+        off = np.min(np.abs(t[:, None] - truth[None, :]), axis=1) > 0.07
+        return int(off.sum()), an.tracker.phase_switches
+
+    assert track() == (0, 0)
+    monkeypatch.setattr(beats_mod, "FREE_AFTER", 1)
+    off, switches = track()
+    assert off >= 1 and switches >= 1, (off, switches)

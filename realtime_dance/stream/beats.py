@@ -30,14 +30,15 @@ compared with the grids a half (and, in swung time, a third) of a beat away, on 
 pulse-train cross-correlation of the last bars (swung beats scored with
 :func:`offline.rhythm.swing_support`) and on the same over the last minute
 (:func:`offline.rhythm.pulse_train_means`, the offline estimator's cross-correlation).
-During the first :data:`FREE_S` of sound the grid follows the recent bars (a first grid
-is published about two seconds after the sound starts and re-decided through the first
-bars); after that another grid is taken only on :data:`JUDGE_AFTER` beats in a row of
-clear evidence (:data:`JUDGE_RATIO`) that the minute agrees with. So an off-beat intro
-within the first bars is left a few beats after the band comes in, and a syncopated
-passage mid-song does not pull a grid that the song has confirmed; the price is that an
-off-beat intro longer than :data:`FREE_S` is held until the band has outweighed it in
-the minute's comparison.
+During the first :data:`FREE_S` of sound the grid follows the recent bars (a first grid is
+published about two seconds after the sound starts and re-decided through the first bars,
+where another grid has won them for :data:`FREE_EVIDENCE_S`, or at once where the music
+has just grown: the band coming in); after that another grid is taken only on
+:data:`JUDGE_AFTER` beats in a row of clear evidence (:data:`JUDGE_RATIO`) that the minute
+agrees with. So an off-beat intro within the first bars is left a few beats after the band
+comes in, and a syncopated passage mid-song does not pull a grid that the song has
+confirmed; the price is that an off-beat intro longer than :data:`FREE_S` is held until
+the band has outweighed it in the minute's comparison.
 """
 
 from __future__ import annotations
