@@ -280,7 +280,9 @@ def play_table(data: Path, n_pieces: int, db: MotionDatabase, cache: Path) -> No
                 rows.append([path.stem[:28], f"failed: {r.stderr.strip()[-80:]}", "", "", ""])
                 continue
             events = [json.loads(line) for line in ev.read_text().splitlines()]
-        segs = [e for e in events if e["type"] == "segment"]
+        # the rest the dancer settles into when the music ends is no move, and its end is
+        # provisional (REST_HOLD_S) until a beat comes again: it is left out of the runs
+        segs = [e for e in events if e["type"] == "segment" and e["kind"] != "rest"]
         spans = [(float(e["t_s"]), float(e["end_s"]), move_name(str(e["clip"]))) for e in segs]
         n, fewest, longest = variety(spans)
         met += fewest >= 6 and longest <= 16.0

@@ -85,6 +85,9 @@ class SessionStats:
     rss_start_mb: float = 0.0
     rss_end_mb: float = 0.0
     tempo_bpm: float | None = None
+    unsteady_s: float = 0.0
+    """Audio judged to have no steady beat (:class:`~realtime_dance.stream.analysis.Steadiness`),
+    during which the dancer stood and breathed [s]."""
 
     def summary(self) -> str:
         """A few lines for the terminal."""
@@ -95,6 +98,12 @@ class SessionStats:
             f"{self.audio_s:.1f} s of audio in {self.wall_s:.1f} s: {tempo}, {self.beats} beats "
             f"(median lead {lead}), {self.moves} moves ({kinds}), {self.keyposes} key-poses"
             + (f", {self.dropped_frames} frames lost" if self.dropped_frames else "")
+            + (
+                f"; no steady beat for {self.unsteady_s:.1f} s (noise, a tone or speech?): "
+                "the dancer stood and breathed"
+                if self.unsteady_s > 0
+                else ""
+            )
         )
 
 
@@ -236,6 +245,27 @@ def run_session(
     def silent() -> bool:
         return heard and (fed - last_loud) / sr > SILENCE_S
 
+    steady_state: list[bool] = [True]  # the last judgement published (events, stderr)
+
+    def unsteady() -> bool:
+        """No steady beat to dance to (noise, speech): judged by the analysis, once."""
+        steady = analyzer.steady
+        if steady is None or steady == steady_state[0]:
+            return not steady_state[0]
+        steady_state[0] = steady
+        clarity = analyzer.steadiness.clarity
+        agreement = analyzer.steadiness.agreement(analyzer.tracker.recent_periods)
+        events.write(
+            {
+                "type": "steady",
+                "t_s": round(fed / sr, 4),
+                "steady": steady,
+                "clarity": None if clarity is None else round(clarity, 3),
+                "agreement": None if agreement is None else round(agreement, 3),
+            }
+        )
+        return not steady
+
     def drain() -> None:
         nonlocal fed, heard, last_loud, period
         while True:
@@ -271,8 +301,8 @@ def run_session(
                     }
                 )
                 period = beat.period_s
-                if silent():
-                    continue  # the music stopped: the dancer rests (see the loop)
+                if silent() or unsteady():
+                    continue  # the music stopped, or is noise: the dancer rests (see the loop)
                 t1 = time.perf_counter()
                 move = picker.on_beat(beat.t_s, beat.period_s, analyzer.intensity.value(), emitted)
                 if collect_costs:
@@ -293,6 +323,7 @@ def run_session(
                 stats.keyposes += 1
                 events.write(move.as_event(names[move.clip], final=True))
 
+    last_now = 0.0
     source.start()
     try:
         while True:
@@ -306,9 +337,13 @@ def run_session(
                 check()
             drain()
             now = clock() if not fast else fed / sr
-            if silent() and not picker.resting:
-                # still within two beats of the music's last sound
-                rest = picker.settle(now, period, within_s=2.0 * period - SILENCE_S)
+            if unsteady():
+                stats.unsteady_s += max(0.0, now - last_now)
+            last_now = now
+            if (silent() or unsteady()) and not picker.resting:
+                # still within two beats of the music's last sound (or of the judgement)
+                within = 2.0 * period - (SILENCE_S if silent() else 0.0)
+                rest = picker.settle(now, period, within_s=within)
                 if rest is not None:
                     stats.moves += 1
                     events.write(rest.as_event(names[rest.clip]))

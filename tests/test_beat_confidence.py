@@ -103,3 +103,76 @@ def test_synth_of_noise_warns_and_stands(tmp_path: Path) -> None:
     r = run_dance("analyze", "noise.wav", "--json", "-", cwd=tmp_path)
     assert json.loads(r.stdout)["beat_confidence"] < BEAT_CONFIDENCE_MIN
     assert "no steady beat found" in r.stderr
+
+
+# ---------------------------------------------------------------- the streaming path
+
+
+def _judgements(y: np.ndarray, sr: int) -> list[bool]:
+    """What the streaming analysis says about the beat, each half second once it can tell."""
+    from realtime_dance.stream.analysis import StreamAnalyzer
+
+    an = StreamAnalyzer(sr)
+    y = np.asarray(y, dtype=np.float32)
+    out = []
+    for a in range(0, y.size, sr // 2):
+        an.push(y[a : a + sr // 2])
+        if an.steady is not None:
+            out.append(bool(an.steady))
+    return out
+
+
+@pytest.mark.parametrize("name", ["white", "pink"])
+def test_streaming_finds_no_steady_beat_in_noise(name: str) -> None:
+    """Issue 16 (live too): once it can tell (about 10 s of sound), the running analysis
+    says "no steady beat" for noise, and keeps saying it."""
+    said = _judgements(_noises()[name], SR)
+    assert len(said) >= 15 and not any(said), said
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_streaming_finds_no_steady_beat_in_speech(tmp_path: Path) -> None:
+    text = (
+        "A dancer listens to the music and moves with every beat she hears. This is speech, "
+        "which has a rhythm of its own but no steady beat. Syllables come and go at their "
+        "own pace, words run together, and pauses fall where the sentence ends. Nobody would "
+        "dance to this, would they? Let us hope the program agrees, and stands still."
+    )
+    subprocess.run(["espeak-ng", "-w", str(tmp_path / "s.wav"), "-s", "160", text], check=True)
+    y, sr = load_audio(tmp_path / "s.wav")
+    said = _judgements(y, sr)
+    assert said and not any(said), said
+
+
+@pytest.mark.skipif(not (MUSIC / "beats").is_dir(), reason="../shared/data/music is absent")
+def test_streaming_finds_a_steady_beat_in_music() -> None:
+    """The pieces whose running pulse clarity comes nearest the threshold (quiet bars,
+    an opening, rubato) are never judged unsteady."""
+    pieces = [MUSIC / "beats" / f"{n}.ogg" for n in ("keep_on_rolling", "tttheme2")]
+    pieces += sorted((MUSIC / "recordings").glob("*.ogg"))
+    assert len(pieces) >= 6
+    for p in pieces:
+        y, sr = load_audio(p)
+        said = _judgements(y, sr)
+        assert len(said) >= 40 and all(said), (p.name, said.count(False))
+
+
+def test_play_of_noise_settles_and_says_so(tmp_path: Path) -> None:
+    """``dance play`` of noise: the dancer stands and breathes once the analysis can tell,
+    the summary says why, and the events record the judgement."""
+    rng = np.random.default_rng(16)
+    sf.write(tmp_path / "noise.wav", (0.1 * rng.standard_normal(SR * 24)).astype(np.float32), SR)
+    r = run_dance(
+        "play", "noise.wav", "--fast", "--events", "ev.jsonl", "--bvh", "d.bvh", cwd=tmp_path
+    )
+    assert r.returncode == 0, r.stderr
+    assert "no steady beat" in r.stdout + r.stderr
+    events = [json.loads(line) for line in (tmp_path / "ev.jsonl").read_text().splitlines()]
+    judged = [e for e in events if e["type"] == "steady"]
+    assert [e["steady"] for e in judged] == [False], judged
+    m = read_bvh(tmp_path / "d.bvh")
+    speed = np.linalg.norm(np.diff(m.positions(), axis=0), axis=-1).mean(axis=1) * m.fps
+    t = (np.arange(speed.size) + 0.5) / m.fps
+    settled = judged[0]["t_s"] + 2.0  # two beats of the tracker's tempo, at most
+    assert speed[t < judged[0]["t_s"]].max() > 0.1  # it danced before it could tell
+    assert speed[t > settled].max() < 0.05  # then stood and breathed

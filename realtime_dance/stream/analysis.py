@@ -7,11 +7,14 @@ the beats it published, so it catches up after a stall simply by being fed more.
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 from offline.cqt import hop_length_for
 from offline.errors import ParameterError
 from offline.intensity import FLOOR, segment_intensity
+from offline.rhythm import beat_confidence
 from realtime_dance.stream.beats import Beat, OnlineBeatTracker
 from realtime_dance.stream.cqt import REFERENCE_SR, SlidingCQT
 from realtime_dance.stream.onset import OnlineOnset
@@ -58,6 +61,98 @@ class RunningIntensity:
         return segment_intensity(self._ring, 0, m, freqs_hz=self.freqs_hz)
 
 
+STEADY_WINDOW_S: float = 16.0
+"""Envelope each pulse-clarity value of :class:`Steadiness` is taken over [s] ..."""
+STEADY_EVERY_S: float = 1.0
+"""... one value this often [s] ..."""
+STEADY_VALUES: int = 16
+"""... and the median of the last this many is the running clarity."""
+STEADY_MIN_S: float = 8.0
+"""Sound before :class:`Steadiness` judges [s] (until then it says nothing)."""
+STEADY_CLARITY: float = 0.21
+"""Running pulse clarity below which the stream may have no beat. Measured on the online
+envelope (``dance play`` chain): white, pink and Vorbis-encoded white noise and a spoken
+text (espeak-ng) at most 0.19 after their first 8 s; the 10 annotated pieces and the 4
+recordings at least 0.22 (keep_on_rolling's quiet bars, tttheme2's opening) and 0.23
+(Brahms' Hungarian Dance No. 5, rubato). The offline :data:`offline.rhythm.BEAT_CONFIDENCE_MIN`
+(0.18, whole file) does not carry over: the online envelope reads noise 0.05-0.1 higher."""
+STEADY_AGREE: float = 0.9
+"""Share of the last tempo estimates that agree (within 5 % of their median, metrical
+relatives counted; :data:`AGREE_MIN` or more of them) below which the stream may have no
+beat: noise at most 0.82, speech 0.73; most music 0.9-1.0 (keep_on_rolling's quiet bars
+0.91), a rubato or fading stretch anything down to 0. The stream has no steady beat only
+where both fall short (:meth:`Steadiness.steady`): a rubato piece keeps its clarity, a
+quiet steady one its agreeing tempo."""
+AGREE_MIN: int = 32
+"""Fewest tempo estimates (8 s of them) :meth:`Steadiness.agreement` judges."""
+_RELATIVES = np.log(np.array([1.0, 2.0, 0.5, 1.5, 2.0 / 3.0, 3.0, 1.0 / 3.0]))
+
+
+class Steadiness:
+    """Whether the stream has a steady beat to dance to (issue 16, streaming).
+
+    Two running measures, each a causal version of what the offline analysis reports:
+    the pulse clarity (:func:`offline.rhythm.beat_confidence` of the last
+    :data:`STEADY_WINDOW_S` of onset envelope, every :data:`STEADY_EVERY_S`, median of the
+    last :data:`STEADY_VALUES`) and the agreement of the tracker's last tempo estimates
+    (:attr:`~realtime_dance.stream.beats.OnlineBeatTracker.recent_periods`). Not in the
+    paper, whose tracker finds a beat in noise too.
+
+    Parameters
+    ----------
+    fps : float [frames / s]
+    """
+
+    def __init__(self, fps: float) -> None:
+        self.fps = float(fps)
+        self._n = max(1, round(STEADY_WINDOW_S * fps))
+        self._ring = np.zeros(2 * self._n, dtype=np.float64)
+        self._every = max(1, round(STEADY_EVERY_S * fps))
+        self._min = round(STEADY_MIN_S * fps)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream (a silence: the next sound is judged afresh)."""
+        self._ring[:] = 0.0
+        self._count = 0
+        self._clarity: deque[float] = deque(maxlen=STEADY_VALUES)
+
+    def push(self, d: float) -> None:
+        """Add one envelope value."""
+        i = self._count % self._n
+        self._ring[i] = d
+        self._ring[i + self._n] = d
+        self._count += 1
+        if self._count >= self._min and self._count % self._every == 0:
+            m = min(self._count, self._n)
+            end = self._count % self._n + self._n
+            self._clarity.append(beat_confidence(self._ring[end - m : end], self.fps))
+
+    @property
+    def clarity(self) -> float | None:
+        """The running pulse clarity, None before :data:`STEADY_MIN_S` of sound."""
+        return float(np.median(self._clarity)) if self._clarity else None
+
+    @staticmethod
+    def agreement(periods: deque[float] | np.ndarray) -> float | None:
+        """Share of ``periods`` within 5 % of their median or of a metrical relative of it
+        (x2, x3/2, x3 and inverses); None for fewer than :data:`AGREE_MIN`."""
+        p = np.asarray(periods, dtype=np.float64)
+        if p.size < AGREE_MIN:
+            return None
+        r = np.log(p / np.median(p))
+        return float(np.mean(np.min(np.abs(r[:, None] - _RELATIVES[None, :]), axis=1) < 0.05))
+
+    def steady(self, periods: deque[float] | np.ndarray) -> bool | None:
+        """False when neither the clarity nor the tempo estimates' agreement says "beat"
+        (:data:`STEADY_CLARITY`, :data:`STEADY_AGREE`); None while there is too little
+        sound to tell."""
+        c, a = self.clarity, self.agreement(periods)
+        if c is None or a is None:
+            return None
+        return not (c < STEADY_CLARITY and a < STEADY_AGREE)
+
+
 class StreamAnalyzer:
     """Sliding CQT, online onset, beat tracker and running intensity, chained.
 
@@ -90,6 +185,7 @@ class StreamAnalyzer:
         latency = self.cqt.latency_s + 1.0 / fps
         self.tracker = OnlineBeatTracker(fps, latency_s=latency)
         self.intensity = RunningIntensity(self.cqt.kernels.freqs_hz, fps=fps)
+        self.steadiness = Steadiness(fps)
         self.keep_envelope = keep_envelope
         self.envelope: list[float] = []
         self._block = self.cqt.hop_length * 16
@@ -98,6 +194,12 @@ class StreamAnalyzer:
     def fps(self) -> float:
         """Frames per second of the analysis."""
         return self.cqt.fps
+
+    @property
+    def steady(self) -> bool | None:
+        """Whether there is a steady beat to dance to (:class:`Steadiness`); None while
+        there is too little sound to tell."""
+        return self.steadiness.steady(self.tracker.recent_periods)
 
     @property
     def latency_s(self) -> float:
@@ -110,6 +212,7 @@ class StreamAnalyzer:
         self.onset.reset()
         self.tracker.reset()
         self.intensity.reset()
+        self.steadiness.reset()
         self.envelope = []
 
     def push(self, samples: np.ndarray) -> list[Beat]:
@@ -126,7 +229,12 @@ class StreamAnalyzer:
                     continue
                 if self.keep_envelope:
                     self.envelope.append(d)
+                active = self.tracker.active_frames
                 beat = self.tracker.push(d, self.onset.level)
+                if self.tracker.active_frames == 0 and active > 0:
+                    self.steadiness.reset()  # a silence: the next sound is judged afresh
+                elif self.tracker.active_frames > 0:
+                    self.steadiness.push(d)
                 if beat is not None:
                     beats.append(beat)
         return beats

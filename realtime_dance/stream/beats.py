@@ -43,6 +43,7 @@ the band has outweighed it in the minute's comparison.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +129,8 @@ JUDGE_RATIO: float = 1.15
 """After :data:`FREE_S`, another grid's comb must beat the current one's by this ratio..."""
 JUDGE_AFTER: int = 2
 """...on this many beats in a row, and lead the comb over :data:`LONG_S` too."""
+AGREE_ESTIMATES: int = 64
+"""Tempo estimates kept for :attr:`OnlineBeatTracker.recent_periods` (16 s of them)."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
 QUIET_PERIODS: float = 1.5
@@ -230,6 +233,8 @@ class OnlineBeatTracker:
         self.next_beat: float | None = None  # [frames], published, not yet reached
         self._quiet = 0
         self._active = 0  # frames of sound since the last silence
+        # the last tempo estimates [frames], for realtime_dance.stream.analysis.Steadiness
+        self.recent_periods: deque[float] = deque(maxlen=AGREE_ESTIMATES)
         self.n_beats = 0
         self.tempo_estimates = 0
         self.phase_switches = 0
@@ -289,6 +294,7 @@ class OnlineBeatTracker:
                 self._active = 0
                 self.last_beat = None
                 self.next_beat = None
+                self.recent_periods.clear()
                 return None
         else:
             self._quiet = 0
@@ -302,6 +308,11 @@ class OnlineBeatTracker:
         if self.period is None or self._active < min(self._relock, self._min_tempo):
             return None
         return self._maybe_publish()
+
+    @property
+    def active_frames(self) -> int:
+        """Frames of sound since the stream (re)started after a silence (0 in a silence)."""
+        return self._active
 
     @property
     def free(self) -> bool:
@@ -322,6 +333,7 @@ class OnlineBeatTracker:
             return
         est = estimate.period_frames
         self.tempo_estimates += 1
+        self.recent_periods.append(float(est))
         step = 1 if estimate.swing is not None else -1
         self._swing_votes = min(2 * SWING_VOTES, max(0, self._swing_votes + step))
         if self._swing_votes >= SWING_VOTES:
