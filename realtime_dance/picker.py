@@ -1034,11 +1034,11 @@ class Picker:
                 times = t_last + FRONT_DT_S * np.arange(1, n + 1)
                 starts = np.array([m.start_s for m in view])
                 which = np.maximum(np.searchsorted(starts, times, side="right") - 1, 0)
-                poses = [
-                    self._pose_of(view[i], float(t)) for i, t in zip(which, times, strict=True)
-                ]
-                roots = np.array([p[0] for p in poses])
-                rots = np.array([p[1] for p in poses])
+                roots = np.zeros((n, 3))
+                rots = np.zeros((n, len(self.skeleton.names), 4))
+                for i in np.unique(which).tolist():
+                    sel = which == i
+                    roots[sel], rots[sel] = self._poses_of(view[i], times[sel])
                 pts = self._body.points(Motion(self.skeleton, 1.0 / FRONT_DT_S, roots, rots))
                 piv = pivots(pts["l_ankle"], pts["r_ankle"])
                 h = headings_rad(rots[:, 0], self._rest_heading)
@@ -1081,6 +1081,24 @@ class Picker:
             self._breathe(root, rot, t_s - move.start_s, yaw)
         return root, rot
 
+    def _poses_of(self, move: Move, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_pose_of` at many music times ``times_s`` (n,) at once: root positions
+        (n, 3) [m], rotations (n, J, 4). One clip sample for all of them (the seams and the
+        facing knots need a few dozen poses per beat)."""
+        motion = self.db.clips[move.clip].motion
+        times = np.asarray(times_s, dtype=np.float64).reshape(-1)
+        c = np.clip([move.clip_time(float(t)) for t in times], 0.0, motion.duration_s)
+        many = motion.sample(np.asarray(c, dtype=np.float64).reshape(-1))
+        yaw, oc, ow = move.place
+        clip_root = many.root_positions
+        roots = ow[None, :] + quat_apply(yaw[None, :], clip_root - oc[None, :])
+        roots[:, _UP] = clip_root[:, _UP]
+        rots = many.rotations.copy()
+        rots[:, 0] = quat_mul(yaw[None, :], rots[:, 0])
+        if move.kind == "rest":
+            breathe(roots, rots, times - move.start_s, yaw, self._chest)
+        return roots, rots
+
     def _breathe(self, root: np.ndarray, rot: np.ndarray, since_s: float, yaw: np.ndarray) -> None:
         """Breathing and a weight shift, ``since_s`` into a rest, in place
         (:func:`offline.synthesis.ending.breathe`, one frame)."""
@@ -1102,13 +1120,9 @@ class Picker:
         k = max(3, round(JUMP_FIT_S / SEAM_DT))
         ta = s0 + (np.arange(-k, 0) + 0.5) * SEAM_DT
         tb = s0 + (np.arange(k) + 0.5) * SEAM_DT
-        poses_a = [self._pose_of(prev, float(t)) for t in ta]
-        poses_b = [self._pose_of(move, float(t)) for t in tb]
-        root_a = np.array([p[0] for p in poses_a])
-        root_b = np.array([p[0] for p in poses_b])
-        ref, xa, xb = seam_chart(
-            np.array([p[1] for p in poses_a]), np.array([p[1] for p in poses_b])
-        )
+        root_a, rots_a = self._poses_of(prev, ta)
+        root_b, rots_b = self._poses_of(move, tb)
+        ref, xa, xb = seam_chart(rots_a, rots_b)
         # the outgoing half: not yet drawn, and inside the outgoing move (sample() blends a
         # seam into the move just before it only)
         before = float(np.clip(min(s0 - now_s - SEAM_MARGIN_S, s0 - prev.start_s), 0.0, SEAM_S))
