@@ -126,8 +126,11 @@ SPAN_COST: float = 0.4
 drawn (benchmarks/library.py, joint-speed beats against the exact beats) 0.15 -> 0.4 raised
 the hit F of city_blues_redfarn 0.655 -> 0.686 and of keep_on_rolling 0.597 -> 0.627."""
 MAX_RUN_S: float = 16.0
-"""Longest one clip should play in a row [s]: past it, staying in the clip costs
-:data:`RUN_PENALTY` (as the offline synthesis's variety rule)."""
+"""Longest one phrase, and one move (its tempo variants and places together), should play in
+a row [s] (as the offline synthesis's variety rule): past it the phrase is left, a jump
+goes to another move where an edge leads to one, and staying costs :data:`RUN_PENALTY`.
+With only the cost, the pace term (:data:`SPEED_WEIGHT`) once kept harp_harmony on one
+move's variants for 20.8 s."""
 RUN_PENALTY: float = 2.0
 USAGE_S: float = 60.0
 """Window over which the picker counts how long each clip has played [s]."""
@@ -567,6 +570,11 @@ class Picker:
         # per clip: the cost of its move
         return usage[self._move_of], run[:, self._move_of]
 
+    def _move_ran_out(self, until_s: float) -> bool:
+        """Whether the move playing (any of its clips) would have played more than
+        :data:`MAX_RUN_S` in a row by ``until_s``."""
+        return self._run is not None and until_s - self._run[1] > MAX_RUN_S
+
     def _continuation(self, node: int, period_s: float) -> tuple[int, float, int] | None:
         """(beats, stretch, span) to play on from ``node`` in its clip, or None: the next
         key-pose (or one of the next :data:`MAX_SPAN`) one or two beats away at a stretch
@@ -598,7 +606,9 @@ class Picker:
         if node in self._recent(start_s):
             return "repeat"  # the clip would loop back onto a stretch played moments ago
         since, q0 = self._phrase
-        if start_s + beats * period_s - since > MAX_RUN_S:
+        if start_s + beats * period_s - since > MAX_RUN_S or self._move_ran_out(
+            start_s + beats * period_s
+        ):
             return "run"
         played_beats = (start_s - since) / max(period_s, 1e-9)
         if played_beats < MIN_RUN_BEATS - 0.5:
@@ -655,6 +665,12 @@ class Picker:
             cands = np.flatnonzero(spin_ok if spin_ok.any() else ok)
         if exclude:
             cands = cands[~np.isin(cands, list(exclude))]
+        if self._run is not None and self._move_ran_out(at_s + period_s):
+            # the move has played MAX_RUN_S in a row (through jumps between its tempo
+            # variants and places): another move, where there is one
+            other = self._move_of[self.graph.node_clip[cands]] != self._run[0]
+            if other.any():
+                cands = cands[other]
         if cands.size == 0:
             if cont is not None:
                 assert node is not None

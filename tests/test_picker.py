@@ -258,3 +258,32 @@ def test_seams_keep_the_pace(library: tuple, monkeypatch: pytest.MonkeyPatch) ->
     assert n >= 15 and n0 >= 15, (n, n0)
     # measured: 0.04 of 47 seams, 0.29 of 49 without the speed term
     assert share <= 0.15 and share0 >= share + 0.15, (share, share0)
+
+
+def _longest_move_run(library: tuple, moves: list) -> float:
+    """Longest stretch [s] one move (any of its tempo variants, any place) plays in a row."""
+    from offline.motion.database import move_name
+
+    db = library[0]
+    names = [move_name(db.clips[m.clip].name) for m in moves]
+    longest, start = 0.0, 0
+    for k in range(1, len(moves) + 1):
+        if k == len(moves) or names[k] != names[start]:
+            longest = max(longest, moves[k - 1].end_s - moves[start].start_s)
+            start = k
+    return longest
+
+
+@pytest.mark.parametrize("bpm", [130.0, 150.0])
+def test_no_move_plays_longer_than_max_run(
+    library: tuple, bpm: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 13 / the variety rule: MAX_RUN_S bounds a move, not only a phrase. With only
+    the run cost, jumps between one move's tempo variants kept it on for 19-21 s."""
+    from realtime_dance.picker import MAX_RUN_S
+
+    beats = 1.0 + (60.0 / bpm) * np.arange(400)
+    music = np.full(beats.size, 2.0)
+    assert _longest_move_run(library, _run(_picker(library), beats, music)) <= MAX_RUN_S + 0.01
+    monkeypatch.setattr(Picker, "_move_ran_out", lambda self, until_s: False)
+    assert _longest_move_run(library, _run(_picker(library), beats, music)) > MAX_RUN_S + 1.0
