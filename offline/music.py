@@ -191,7 +191,9 @@ def analyze_signal(
     if progress is not None:
         progress.start("rhythm")
     perc = rhythm.percussive_flux(y, sr=sr, hop_length=hop)
+    tonal = rhythm.tonal_onset(X)
     D = rhythm.onset_envelope(X, perc)
+    onsets = rhythm.has_onsets(float(np.mean(tonal)), float(np.mean(perc)))
     try:
         tempo_bpm, beats_s = rhythm.track_beats(D, fps=fps)
     except ParameterError as e:
@@ -228,7 +230,7 @@ def analyze_signal(
         structure=st,
         timings_s=timings,
         source=source,
-        beat_confidence=rhythm.beat_confidence(D, fps),
+        beat_confidence=rhythm.beat_confidence(D, fps) if onsets else 0.0,
     )
 
 

@@ -762,13 +762,33 @@ BEAT_CONFIDENCE_MIN: float = 0.18
 """Below this :func:`beat_confidence` there is no steady beat to dance to. Measured:
 white and pink noise 0.06 / 0.05, a spoken text (espeak-ng) 0.14; the 10 annotated pieces
 0.52-0.80, the four recordings 0.24 (Brahms' Hungarian Dance No. 5, rubato) to 0.65.
-Not yet told apart: a steady sine tone (0.07 to 0.64 by its length and phase: its onset
-envelope is a numerical ripple, blown up by the normalisation to mean 1, that repeats) and
-white noise through an OGG Vorbis encoder (0.19)."""
+A steady sine tone read 0.07 to 0.64 by its length and phase (its onset envelope is a
+numerical ripple, blown up by the normalisation to mean 1, that repeats): the analysis
+sets its confidence to 0 where :func:`has_onsets` finds none. Not yet told apart: white
+noise through an OGG Vorbis encoder (0.19)."""
+
+TONAL_FLUX_MIN: float = 0.8
+"""Mean :func:`tonal_onset` (log-compressed against the file's peak, so loudness does not
+matter) below which, together with :data:`PERCUSSIVE_FLUX_MIN`, the audio has no onsets at
+all and :func:`beat_confidence` is 0. Measured: steady sine tones 0.29-0.42 (5-30 s, 220
+and 440 Hz); the 10 annotated pieces and the 4 recordings 1.16-2.03, noise 2.4, speech 3.2."""
+PERCUSSIVE_FLUX_MIN: float = 2.0
+"""Mean :func:`percussive_flux` below which (with :data:`TONAL_FLUX_MIN`) there are no
+onsets: steady sine tones 0.18-0.95 (the only onset is the tone's start); music 10.6-37.8,
+noise 70, speech 16."""
 
 CONFIDENCE_WINDOW_S: float = 8.0
 """:func:`beat_confidence` judges the pulse in windows this long (half overlapping), so a
 tempo that drifts (rubato) is still a pulse within each window [s]."""
+
+
+def has_onsets(tonal_mean: float, percussive_mean: float) -> bool:
+    """Whether the audio changes at all: the mean tonal onset (:func:`tonal_onset`) and the
+    mean percussive flux (:func:`percussive_flux`) are not both below their floors
+    (:data:`TONAL_FLUX_MIN`, :data:`PERCUSSIVE_FLUX_MIN`). A steady tone's envelope is a
+    numerical ripple that :func:`onset_envelope`'s division by its mean blows up to the
+    size of a pulse, and it repeats: :func:`beat_confidence` alone read 0.07-0.64."""
+    return not (tonal_mean < TONAL_FLUX_MIN and percussive_mean < PERCUSSIVE_FLUX_MIN)
 
 
 def beat_confidence(D: np.ndarray, fps: float) -> float:

@@ -41,21 +41,23 @@ def _noises() -> dict[str, np.ndarray]:
     [
         "white",
         "pink",
-        pytest.param(
-            "sine",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="a steady tone's onset envelope is a numerical ripple that the "
-                "envelope's normalisation to mean 1 blows up, and it repeats (0.07-0.64 "
-                "by length and phase): not yet told from a pulse",
-            ),
-        ),
+        "sine",
     ],
 )
 def test_noise_and_a_tone_have_no_beat(name: str) -> None:
     y = _noises()[name].astype(np.float32)
     a = analyze_signal(y, sr=SR)
     assert a.beat_confidence < BEAT_CONFIDENCE_MIN and not a.has_beat, a.beat_confidence
+
+
+@pytest.mark.parametrize(("hz", "seconds"), [(440.0, 5.0), (220.3, 12.0), (1000.0, 30.0)])
+def test_steady_tones_have_no_onsets(hz: float, seconds: float) -> None:
+    """A steady tone of any pitch and length: no onsets (offline.rhythm.has_onsets), so no
+    beat, where the pulse clarity of its normalised envelope alone reads 0.31-0.94 here."""
+    t = np.arange(round(SR * seconds)) / SR
+    y = (0.3 * np.sin(2 * np.pi * hz * t + 0.7)).astype(np.float32)
+    a = analyze_signal(y, sr=SR)
+    assert a.beat_confidence == 0.0 and not a.has_beat
 
 
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
