@@ -124,10 +124,11 @@ def _judgements(y: np.ndarray, sr: int) -> list[bool]:
     return out
 
 
-@pytest.mark.parametrize("name", ["white", "pink"])
+@pytest.mark.parametrize("name", ["white", "pink", "sine"])
 def test_streaming_finds_no_steady_beat_in_noise(name: str) -> None:
     """Issue 16 (live too): once it can tell (about 10 s of sound), the running analysis
-    says "no steady beat" for noise, and keeps saying it."""
+    says "no steady beat" for noise and a steady tone (no onsets: running tonal and
+    percussive means 10x below any music measured), and keeps saying it."""
     said = _judgements(_noises()[name], SR)
     assert len(said) >= 15 and not any(said), said
 

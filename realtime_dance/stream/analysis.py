@@ -14,7 +14,7 @@ import numpy as np
 from offline.cqt import hop_length_for
 from offline.errors import ParameterError
 from offline.intensity import FLOOR, segment_intensity
-from offline.rhythm import beat_confidence
+from offline.rhythm import beat_confidence, has_onsets
 from realtime_dance.stream.beats import Beat, OnlineBeatTracker
 from realtime_dance.stream.cqt import REFERENCE_SR, SlidingCQT
 from realtime_dance.stream.onset import OnlineOnset
@@ -143,14 +143,16 @@ class Steadiness:
         r = np.log(p / np.median(p))
         return float(np.mean(np.min(np.abs(r[:, None] - _RELATIVES[None, :]), axis=1) < 0.05))
 
-    def steady(self, periods: deque[float] | np.ndarray) -> bool | None:
+    def steady(self, periods: deque[float] | np.ndarray, onsets: bool = True) -> bool | None:
         """False when neither the clarity nor the tempo estimates' agreement says "beat"
-        (:data:`STEADY_CLARITY`, :data:`STEADY_AGREE`); None while there is too little
-        sound to tell."""
+        (:data:`STEADY_CLARITY`, :data:`STEADY_AGREE`), or when there are no onsets at all
+        (``onsets``: :func:`offline.rhythm.has_onsets` of the running means; a steady tone,
+        whose normalised envelope is a ripple that repeats); None while there is too
+        little sound to tell."""
         c, a = self.clarity, self.agreement(periods)
         if c is None or a is None:
             return None
-        return not (c < STEADY_CLARITY and a < STEADY_AGREE)
+        return onsets and not (c < STEADY_CLARITY and a < STEADY_AGREE)
 
 
 class StreamAnalyzer:
@@ -199,7 +201,8 @@ class StreamAnalyzer:
     def steady(self) -> bool | None:
         """Whether there is a steady beat to dance to (:class:`Steadiness`); None while
         there is too little sound to tell."""
-        return self.steadiness.steady(self.tracker.recent_periods)
+        onsets = has_onsets(self.onset.mean_tonal, self.onset.mean_percussive)
+        return self.steadiness.steady(self.tracker.recent_periods, onsets)
 
     @property
     def latency_s(self) -> float:

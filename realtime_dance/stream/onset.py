@@ -109,6 +109,17 @@ class OnlineOnset:
         np.multiply(x, self.gain / peak, out=out)
         np.log1p(out, out=out)
 
+    @property
+    def mean_tonal(self) -> float:
+        """The running mean of the tonal part before normalisation (as :func:`offline.rhythm.
+        tonal_onset`'s mean, over :data:`MEAN_WINDOW_S`)."""
+        return float(self._mean_tonal)
+
+    @property
+    def mean_percussive(self) -> float:
+        """The running mean of the percussive flux before normalisation."""
+        return float(self._mean_perc)
+
     def push(self, X: np.ndarray, percussive: np.ndarray) -> float | None:
         """Take CQT frame ``t`` (shape ``(K,)``) and its spectrum above C6; return ``D(t-1)``."""
         X = np.asarray(X, dtype=np.float32)
