@@ -60,8 +60,8 @@ def test_steady_tones_have_no_onsets(hz: float, seconds: float) -> None:
     assert a.beat_confidence == 0.0 and not a.has_beat
 
 
-@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
-def test_speech_has_no_beat(tmp_path: Path) -> None:
+def _speech(tmp_path: Path) -> tuple[np.ndarray, int]:
+    """A spoken paragraph (espeak-ng), decoded as the analysis decodes files."""
     text = (
         "A dancer listens to the music and moves with every beat she hears. This is speech, "
         "which has a rhythm of its own but no steady beat. Syllables come and go at their "
@@ -69,7 +69,12 @@ def test_speech_has_no_beat(tmp_path: Path) -> None:
         "dance to this, would they? Let us hope the program agrees, and stands still."
     )
     subprocess.run(["espeak-ng", "-w", str(tmp_path / "s.wav"), "-s", "160", text], check=True)
-    y, sr = load_audio(tmp_path / "s.wav")
+    return load_audio(tmp_path / "s.wav")
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_speech_has_no_beat(tmp_path: Path) -> None:
+    y, sr = _speech(tmp_path)
     a = analyze_signal(y, sr=sr)
     assert a.beat_confidence < BEAT_CONFIDENCE_MIN, a.beat_confidence
 
@@ -135,14 +140,7 @@ def test_streaming_finds_no_steady_beat_in_noise(name: str) -> None:
 
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 def test_streaming_finds_no_steady_beat_in_speech(tmp_path: Path) -> None:
-    text = (
-        "A dancer listens to the music and moves with every beat she hears. This is speech, "
-        "which has a rhythm of its own but no steady beat. Syllables come and go at their "
-        "own pace, words run together, and pauses fall where the sentence ends. Nobody would "
-        "dance to this, would they? Let us hope the program agrees, and stands still."
-    )
-    subprocess.run(["espeak-ng", "-w", str(tmp_path / "s.wav"), "-s", "160", text], check=True)
-    y, sr = load_audio(tmp_path / "s.wav")
+    y, sr = _speech(tmp_path)
     said = _judgements(y, sr)
     assert said and not any(said), said
 
