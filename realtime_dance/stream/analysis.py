@@ -71,11 +71,13 @@ STEADY_MIN_S: float = 8.0
 """Sound before :class:`Steadiness` judges [s] (until then it says nothing)."""
 STEADY_CLARITY: float = 0.21
 """Running pulse clarity below which the stream may have no beat. Measured on the online
-envelope (``dance play`` chain): white, pink and Vorbis-encoded white noise and a spoken
-text (espeak-ng) at most 0.19 after their first 8 s; the 10 annotated pieces and the 4
-recordings at least 0.22 (keep_on_rolling's quiet bars, tttheme2's opening) and 0.23
-(Brahms' Hungarian Dance No. 5, rubato). The offline :data:`offline.rhythm.BEAT_CONFIDENCE_MIN`
-(0.18, whole file) does not carry over: the online envelope reads noise 0.05-0.1 higher."""
+envelope (``dance play`` chain), every half second after the first 8 s: white, pink and
+Vorbis-encoded white noise and a spoken text (espeak-ng) at most 0.20 (pink); the 10
+annotated pieces and the 4 recordings at least 0.22 (keep_on_rolling's quiet bars) and
+0.24 (Brahms' Hungarian Dance No. 5, rubato). The offline
+:data:`offline.rhythm.BEAT_CONFIDENCE_MIN` (0.18, whole file) does not carry over: the
+online envelope reads noise 0.05-0.1 higher. A steady tone reads 0.21-0.39 and is told by
+its lack of onsets instead (:func:`offline.rhythm.has_onsets`)."""
 STEADY_AGREE: float = 0.9
 """Share of the last tempo estimates that agree (within 5 % of their median, metrical
 relatives counted; :data:`AGREE_MIN` or more of them) below which the stream may have no
