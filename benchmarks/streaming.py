@@ -415,22 +415,6 @@ def seam_jump(motion, seams_s: np.ndarray, half_s: float = 0.25) -> float:  # ty
     return float(fj[near].max()) if near.any() else 0.0
 
 
-def pace_jolts(motion, seams_s: np.ndarray, period_s: float) -> float:  # type: ignore[no-untyped-def]
-    """Share of ``seams_s`` where the mean joint speed over the ``period_s`` after the seam
-    is more than 1.5x, or less than 1 / 1.5, that over the ``period_s`` before (NaN
-    without seams)."""
-    v = metrics.joint_speed(motion)
-    n = max(1, round(period_s * motion.fps))
-    ratios = [
-        v[f : f + n].mean() / max(v[f - n : f].mean(), 1e-9)
-        for f in (round(float(s) * motion.fps) for s in seams_s)
-        if n <= f <= v.size - n
-    ]
-    if not ratios:
-        return float("nan")
-    return float(np.mean(np.abs(np.log(np.maximum(ratios, 1e-9))) > np.log(1.5)))
-
-
 def report_seams(report: dict) -> np.ndarray:
     """Start times [s] of the offline pieces that do not carry on the previous one's clip
     where it stopped (``dance synth --report``)."""
@@ -488,8 +472,8 @@ def phrases(data: Path, cache: Path, n_pieces: int) -> None:
             s, o = drawn_scores(streamed, truth), drawn_scores(offline, truth)
             s_seam = seam_jump(streamed, seam_times(events))
             period = float(np.median(np.diff(truth)))
-            pace_s = pace_jolts(streamed, seam_times(events), period)
-            pace_o = pace_jolts(offline, off_seams, period)
+            pace_s = metrics.pace_changes(streamed, seam_times(events), period)
+            pace_o = metrics.pace_changes(offline, off_seams, period)
             met["jumps"] += per_beat <= 0.25
             met["run"] += run >= 4
             met["align"] += s["m2m"] >= o["m2m"] - 0.05 and s["mo2mu"] >= o["mo2mu"] - 0.05

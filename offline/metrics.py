@@ -357,6 +357,43 @@ def foot_skating(
     return FootSkating(floor, above, speed, contact, skating)
 
 
+def pace_changes(
+    motion: Motion, times_s: np.ndarray | Sequence[float], window_s: float, *, ratio: float = 1.5
+) -> float:
+    """Share of ``times_s`` (seams) where the body's pace jumps, in [0, 1].
+
+    At each time the mean :func:`joint_speed` over the ``window_s`` after it is compared
+    with that over the ``window_s`` before; a change is a ratio above ``ratio`` or below
+    ``1 / ratio``. Times without a whole window on both sides are left out.
+
+    Parameters
+    ----------
+    motion : Motion
+    times_s : np.ndarray [shape=(n,)] [s]
+    window_s : float > 0 [s]
+        E.g. one beat period.
+    ratio : float > 1
+
+    Returns
+    -------
+    float in [0, 1]; NaN when no time has both windows
+    """
+    _positive(window_s, "window_s")
+    if not ratio > 1.0:
+        raise ParameterError(f"ratio={ratio} must be > 1")
+    v = joint_speed(motion)
+    n = max(1, round(window_s * motion.fps))  # [s] * [frames / s] = [frames]
+    frames = [round(float(t) * motion.fps) for t in np.asarray(times_s, dtype=np.float64)]
+    r = [
+        v[f : f + n].mean() / max(float(v[f - n : f].mean()), 1e-9)
+        for f in frames
+        if n <= f <= v.size - n
+    ]
+    if not r:
+        return float("nan")
+    return float(np.mean(np.abs(np.log(np.maximum(r, 1e-9))) > np.log(ratio)))
+
+
 def foot_skating_ratio(
     motion: Motion,
     *,

@@ -192,7 +192,7 @@ def analyze_signal(
         progress.start("rhythm")
     perc = rhythm.percussive_flux(y, sr=sr, hop_length=hop)
     tonal = rhythm.tonal_onset(X)
-    D = rhythm.onset_envelope(X, perc)
+    D = rhythm.onset_envelope(X, perc, tonal=tonal)
     onsets = rhythm.has_onsets(float(np.mean(tonal)), float(np.mean(perc)))
     try:
         tempo_bpm, beats_s = rhythm.track_beats(D, fps=fps)

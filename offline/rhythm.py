@@ -208,6 +208,7 @@ def onset_envelope(
     *,
     weight: float = PERCUSSIVE_WEIGHT,
     gain: float = COMPRESSION,
+    tonal: np.ndarray | None = None,
 ) -> np.ndarray:
     """The onset envelope ``D(t)`` the tracker uses: tonal (Eq. 17-18) plus percussive.
 
@@ -224,12 +225,14 @@ def onset_envelope(
         :func:`percussive_flux` of the same audio and hop.
     weight : float >= 0
         :data:`PERCUSSIVE_WEIGHT`; the benchmark found 2 to 6 equally good, 1 too little.
+    tonal : np.ndarray [shape=(T,)] or None
+        :func:`tonal_onset` of ``X`` at ``gain``, when the caller has it already.
 
     Returns
     -------
     D : np.ndarray [shape=(T,)], float32, non-negative, mean ``1 + weight``
     """
-    tonal = tonal_onset(X, gain=gain)
+    tonal = tonal_onset(X, gain=gain) if tonal is None else tonal
     out = _unit_mean(tonal)
     if percussive is not None:
         if percussive.shape != tonal.shape:

@@ -1085,17 +1085,9 @@ class Picker:
         self.view = view
 
     def _pose_of(self, move: Move, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        motion = self.db.clips[move.clip].motion
-        c = float(np.clip(move.clip_time(t_s), 0.0, motion.duration_s))
-        one = motion.sample(np.array([c]))
-        yaw, oc, ow = move.place
-        root = ow + quat_apply(yaw, one.root_positions[0] - oc)
-        root[_UP] = one.root_positions[0, _UP]
-        rot = one.rotations[0].copy()
-        rot[0] = quat_mul(yaw, rot[0])
-        if move.kind == "rest":
-            self._breathe(root, rot, t_s - move.start_s, yaw)
-        return root, rot
+        """The placed pose of ``move`` at music time ``t_s``: root (3,) [m], rotations (J, 4)."""
+        roots, rots = self._poses_of(move, np.array([t_s]))
+        return roots[0], rots[0]
 
     def _poses_of(self, move: Move, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_pose_of` at many music times ``times_s`` (n,) at once: root positions
@@ -1114,15 +1106,6 @@ class Picker:
         if move.kind == "rest":
             breathe(roots, rots, times - move.start_s, yaw, self._chest)
         return roots, rots
-
-    def _breathe(self, root: np.ndarray, rot: np.ndarray, since_s: float, yaw: np.ndarray) -> None:
-        """Breathing and a weight shift, ``since_s`` into a rest, in place
-        (:func:`offline.synthesis.ending.breathe`, one frame)."""
-        if since_s <= 0.0:
-            return
-        roots, rots = root[None], rot[None]
-        breathe(roots, rots, np.array([since_s]), yaw, self._chest)
-        root[:], rot[:] = roots[0], rots[0]
 
     def _plan_seam(
         self, prev: Move, move: Move, now_s: float, *, after_s: float | None = None

@@ -337,12 +337,13 @@ def run_session(
                 check()
             drain()
             now = clock() if not fast else fed / sr
-            if unsteady():
+            quiet, no_beat = silent(), unsteady()
+            if no_beat:
                 stats.unsteady_s += max(0.0, now - last_now)
             last_now = now
-            if (silent() or unsteady()) and not picker.resting:
+            if (quiet or no_beat) and not picker.resting:
                 # still within two beats of the music's last sound (or of the judgement)
-                within = 2.0 * period - (SILENCE_S if silent() else 0.0)
+                within = 2.0 * period - (SILENCE_S if quiet else 0.0)
                 rest = picker.settle(now, period, within_s=within)
                 if rest is not None:
                     stats.moves += 1

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -149,13 +151,19 @@ def test_planned_motion_is_continuous(library: tuple) -> None:
     assert per_frame.max() < max(4 * np.median(per_frame) + 5.0, own + 2.0)
 
 
-def _clip_runs(moves: list) -> tuple[float, int]:
-    """(longest one clip plays in a row [s], fewest clips in any minute) of a plan."""
+def _longest_run(moves: list, key: Callable[[Any], object]) -> float:
+    """Longest stretch [s] of consecutive moves with the same ``key(move)``."""
     longest, start = 0.0, 0
     for k in range(1, len(moves) + 1):
-        if k == len(moves) or moves[k].clip != moves[start].clip:
+        if k == len(moves) or key(moves[k]) != key(moves[start]):
             longest = max(longest, moves[k - 1].end_s - moves[start].start_s)
             start = k
+    return longest
+
+
+def _clip_runs(moves: list) -> tuple[float, int]:
+    """(longest one clip plays in a row [s], fewest clips in any minute) of a plan."""
+    longest = _longest_run(moves, lambda m: m.clip)
     end = moves[-1].end_s
     fewest = min(
         len({m.clip for m in moves if m.end_s > t0 and m.start_s < t0 + 60.0})
@@ -218,7 +226,7 @@ def test_seams_never_change_what_was_drawn_and_keep_the_stops(library: tuple) ->
 def _seam_jolts(picker: Picker, beats: np.ndarray, music: np.ndarray) -> tuple[float, int]:
     """(share of seams where the drawn mean joint speed over the beat after the seam is
     more than 1.5x that over the beat before, or less than 1/1.5; number of seams)."""
-    from offline.metrics import joint_speed
+    from offline.metrics import pace_changes
     from realtime_dance.record import Recorder
 
     rec = Recorder(picker, 60.0)
@@ -231,15 +239,7 @@ def _seam_jolts(picker: Picker, beats: np.ndarray, music: np.ndarray) -> tuple[f
         if move is not None and move.seam is not None:
             seams.append(move.start_s)
     rec.finish(float(beats[-1]))
-    v = joint_speed(rec.motion())
-    n = round(period * 60.0)
-    ratios = [
-        v[f : f + n].mean() / v[f - n : f].mean()
-        for f in (round(s * 60.0) for s in seams)
-        if n <= f <= v.size - n
-    ]
-    jolt = np.abs(np.log(np.asarray(ratios))) > np.log(1.5)
-    return float(np.mean(jolt)), len(ratios)
+    return pace_changes(rec.motion(), np.asarray(seams), period), len(seams)
 
 
 def test_seams_keep_the_pace(library: tuple, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -265,13 +265,7 @@ def _longest_move_run(library: tuple, moves: list) -> float:
     from offline.motion.database import move_name
 
     db = library[0]
-    names = [move_name(db.clips[m.clip].name) for m in moves]
-    longest, start = 0.0, 0
-    for k in range(1, len(moves) + 1):
-        if k == len(moves) or names[k] != names[start]:
-            longest = max(longest, moves[k - 1].end_s - moves[start].start_s)
-            start = k
-    return longest
+    return _longest_run(moves, lambda m: move_name(db.clips[m.clip].name))
 
 
 @pytest.mark.parametrize("bpm", [130.0, 150.0])
