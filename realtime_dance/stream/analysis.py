@@ -108,27 +108,21 @@ class Steadiness:
     def __init__(self, fps: float) -> None:
         self.fps = float(fps)
         self._n = max(1, round(STEADY_WINDOW_S * fps))
-        self._ring = np.zeros(2 * self._n, dtype=np.float64)
         self._every = max(1, round(STEADY_EVERY_S * fps))
         self._min = round(STEADY_MIN_S * fps)
         self.reset()
 
     def reset(self) -> None:
         """Forget the stream (a silence: the next sound is judged afresh)."""
-        self._ring[:] = 0.0
-        self._count = 0
         self._clarity: deque[float] = deque(maxlen=STEADY_VALUES)
 
-    def push(self, d: float) -> None:
-        """Add one envelope value."""
-        i = self._count % self._n
-        self._ring[i] = d
-        self._ring[i + self._n] = d
-        self._count += 1
-        if self._count >= self._min and self._count % self._every == 0:
-            m = min(self._count, self._n)
-            end = self._count % self._n + self._n
-            self._clarity.append(beat_confidence(self._ring[end - m : end], self.fps))
+    def update(self, tracker: OnlineBeatTracker) -> None:
+        """After each envelope value: a new clarity value every :data:`STEADY_EVERY_S` of
+        sound, from the tracker's own envelope history (the sound since it last began)."""
+        a = tracker.active_frames
+        if a >= self._min and a % self._every == 0:
+            x = tracker.envelope_history(min(a, self._n))
+            self._clarity.append(beat_confidence(x, self.fps))
 
     @property
     def clarity(self) -> float | None:
@@ -238,8 +232,8 @@ class StreamAnalyzer:
                 beat = self.tracker.push(d, self.onset.level)
                 if self.tracker.active_frames == 0 and active > 0:
                     self.steadiness.reset()  # a silence: the next sound is judged afresh
-                elif self.tracker.active_frames > 0:
-                    self.steadiness.push(d)
+                else:
+                    self.steadiness.update(self.tracker)
                 if beat is not None:
                     beats.append(beat)
         return beats

@@ -258,6 +258,13 @@ class OnlineBeatTracker:
         start = end + self._w - n
         return self._store[start : end + self._w]
 
+    def envelope_history(self, n: int) -> np.ndarray:
+        """The last ``n`` envelope values (``n`` at most :data:`LONG_S` of them), oldest
+        first, as a read-only view."""
+        view = self._history(n)
+        view.flags.writeable = False
+        return view
+
     @property
     def now_frames(self) -> float:
         """Stream time now, in frames: the newest frame plus the latency."""
