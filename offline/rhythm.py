@@ -761,14 +761,16 @@ def rhythm_feature(beats_s: np.ndarray, n_frames: int, *, fps: float) -> np.ndar
     return out
 
 
-BEAT_CONFIDENCE_MIN: float = 0.18
-"""Below this :func:`beat_confidence` there is no steady beat to dance to. Measured:
-white and pink noise 0.06 / 0.05, a spoken text (espeak-ng) 0.14; the 10 annotated pieces
-0.52-0.80, the four recordings 0.24 (Brahms' Hungarian Dance No. 5, rubato) to 0.65.
-A steady sine tone read 0.07 to 0.64 by its length and phase (its onset envelope is a
-numerical ripple, blown up by the normalisation to mean 1, that repeats): the analysis
-sets its confidence to 0 where :func:`has_onsets` finds none. Not yet told apart: white
-noise through an OGG Vorbis encoder (0.19)."""
+BEAT_CONFIDENCE_MIN: float = 0.16
+"""Below this :func:`beat_confidence` there is no steady beat to dance to. Measured on the
+offline envelope: white and pink noise, 20 and 45 s, as WAV and through an OGG Vorbis
+encoder (48 signals, six seeds) 0.113 in the mean, at most 0.145; a spoken text (espeak-ng)
+0.12; the 10 annotated pieces 0.54-0.77, the four recordings 0.19 (Brahms' Hungarian Dance
+No. 5, rubato) to 0.63. With the period's autocorrelation alone (``repeats=1``) noise read
+0.13-0.21, the rubato Brahms 0.245: the threshold then at 0.18 took noise for music on 5
+of 36 noise signals. A steady sine tone reads anything by its length and phase (its onset
+envelope is a numerical ripple, blown up by the normalisation to mean 1, that repeats):
+the analysis sets its confidence to 0 where :func:`has_onsets` finds none."""
 
 TONAL_FLUX_MIN: float = 0.8
 """Mean :func:`tonal_onset` (log-compressed against the file's peak, so loudness does not
@@ -794,26 +796,36 @@ def has_onsets(tonal_mean: float, percussive_mean: float) -> bool:
     return not (tonal_mean < TONAL_FLUX_MIN and percussive_mean < PERCUSSIVE_FLUX_MIN)
 
 
-def beat_confidence(D: np.ndarray, fps: float) -> float:
+def beat_confidence(D: np.ndarray, fps: float, *, repeats: int = 2) -> float:
     """How beat-like the music is, in [0, 1]: the median over windows of the pulse clarity.
 
     In each :data:`CONFIDENCE_WINDOW_S` window the onset envelope, less its mean over one
     second and smoothed over 0.1 s (a periodic ripple of a steady tone's envelope is not a
-    beat), is autocorrelated; its clarity is the highest normalised autocorrelation at a
-    beat period of 0.25-1.5 s (40-240 BPM). Noise has no lag at which it repeats, a pulse
-    repeats at its period. Not in the paper: its tracker (Eq. 19) always finds a beat, in
-    white noise too (191.7 BPM with a full grid).
+    beat), is autocorrelated (normalised, ``r(0) = 1``); its clarity is the highest mean of
+    ``r`` at a beat period ``tau`` of 0.25-1.5 s (40-240 BPM) and at ``2 tau`` (with
+    ``repeats=2``): a pulse repeats at its period and at twice it, while the highest of
+    noise's chance peaks over some 125 lags has no partner at its double. Not in the paper:
+    its tracker (Eq. 19) always finds a beat, in white noise too (191.7 BPM with a full
+    grid).
 
     Parameters
     ----------
     D : np.ndarray [shape=(T,)]
         :func:`onset_envelope`.
     fps : float > 0 [frames / s]
+    repeats : {1, 2}
+        1: the period's autocorrelation alone. The streaming path's
+        :class:`realtime_dance.stream.analysis.Steadiness` uses it: on the online envelope
+        (16 s at a time) it separates noise and speech from music better than 2 does
+        (at most 0.20 against 0.24 where the tempo estimates disagree; with 2, 0.14
+        against 0.15).
 
     Returns
     -------
     float in [0, 1]; compare with :data:`BEAT_CONFIDENCE_MIN`.
     """
+    if repeats not in (1, 2):
+        raise ParameterError(f"repeats={repeats} must be 1 or 2")
     d = np.asarray(D, dtype=np.float64)
     if d.size < 4 or float(d.mean()) <= 0:
         return 0.0
@@ -827,9 +839,14 @@ def beat_confidence(D: np.ndarray, fps: float) -> float:
     for a in range(0, max(1, d.size - w + 1), max(1, w // 2)):
         x = d[a : a + w]
         den = float(np.dot(x, x))
-        lags = range(lo, min(hi, x.size - 1))
-        if den <= 0 or not lags:
+        lags = np.arange(lo, min(hi, x.size - 1))
+        if den <= 0 or not lags.size:
             values.append(0.0)
             continue
-        values.append(max(float(np.dot(x[:-lag], x[lag:])) / den for lag in lags))
+        top = int(min(x.size - 1, repeats * lags[-1]))
+        r = np.array([float(np.dot(x[:-lag], x[lag:])) for lag in range(1, top + 1)]) / den
+        at = r[lags - 1]
+        if repeats == 2:
+            at = 0.5 * (at + r[np.minimum(2 * lags, top) - 1])
+        values.append(float(at.max()))
     return float(np.clip(np.median(values), 0.0, 1.0))

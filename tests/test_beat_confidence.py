@@ -60,6 +60,27 @@ def test_steady_tones_have_no_onsets(hz: float, seconds: float) -> None:
     assert a.beat_confidence == 0.0 and not a.has_beat
 
 
+@pytest.mark.parametrize("kind", ["white", "pink"])
+def test_noise_through_a_vorbis_encoder_has_no_beat(kind: str, tmp_path: Path) -> None:
+    """Noise of several seeds, written as OGG Vorbis and decoded: the period's
+    autocorrelation alone read up to 0.21 on such noise (above the 0.18 it was judged by),
+    where the period's and its double's read at most 0.15."""
+    rng = np.random.default_rng(2006)
+    n = SR * 20
+    values = []
+    for _ in range(4):
+        y = rng.standard_normal(n)
+        if kind == "pink":
+            spec = np.fft.rfft(y)
+            spec[1:] /= np.sqrt(np.fft.rfftfreq(n, 1 / SR)[1:])
+            spec[0] = 0
+            y = np.fft.irfft(spec, n)
+        sf.write(tmp_path / "n.ogg", (0.1 * y / y.std()).astype(np.float32), SR)
+        y, sr = load_audio(tmp_path / "n.ogg", sr=SR)
+        values.append(analyze_signal(y, sr=sr).beat_confidence)
+    assert max(values) < BEAT_CONFIDENCE_MIN, values
+
+
 def _speech(tmp_path: Path) -> tuple[np.ndarray, int]:
     """A spoken paragraph (espeak-ng), decoded as the analysis decodes files."""
     text = (

@@ -74,9 +74,11 @@ STEADY_CLARITY: float = 0.21
 envelope (``dance play`` chain), every half second after the first 8 s: white, pink and
 Vorbis-encoded white noise and a spoken text (espeak-ng) at most 0.20 (pink); the 10
 annotated pieces and the 4 recordings at least 0.22 (keep_on_rolling's quiet bars) and
-0.24 (Brahms' Hungarian Dance No. 5, rubato). The offline
-:data:`offline.rhythm.BEAT_CONFIDENCE_MIN` (0.18, whole file) does not carry over: the
-online envelope reads noise 0.05-0.1 higher. A steady tone reads 0.21-0.39 and is told by
+0.24 (Brahms' Hungarian Dance No. 5, rubato), with ``repeats=1`` (the period alone; the
+offline default of the period and its double read noise and speech at most 0.14 here,
+Tchaikovsky's Sugar Plum Fairy 0.15). The offline
+:data:`offline.rhythm.BEAT_CONFIDENCE_MIN` (0.16, whole file, ``repeats=2``) does not
+carry over. A steady tone reads 0.21-0.39 and is told by
 its lack of onsets instead (:func:`offline.rhythm.has_onsets`)."""
 STEADY_AGREE: float = 0.9
 """Share of the last tempo estimates that agree (within 5 % of their median, metrical
@@ -122,7 +124,7 @@ class Steadiness:
         a = tracker.active_frames
         if a >= self._min and a % self._every == 0:
             x = tracker.envelope_history(min(a, self._n))
-            self._clarity.append(beat_confidence(x, self.fps))
+            self._clarity.append(beat_confidence(x, self.fps, repeats=1))
 
     @property
     def clarity(self) -> float | None:
