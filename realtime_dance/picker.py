@@ -137,10 +137,14 @@ USAGE_S: float = 60.0
 USAGE_WEIGHT: float = 1.0
 """Cost of a clip per share of the last :data:`USAGE_S` it has played: a clip that filled
 the last minute costs as much as the worst intensity match, so other moves get a turn."""
-CHANGE_Q: float = 0.3
+CHANGE_Q: float = 0.4
 """A change of the music intensity quantile since the run began this large asks for
 another move (the streaming path has no structure analysis: an intensity change is its
-segment boundary)."""
+segment boundary). 0.3 until the picker left clips for stops (:data:`HIDDEN_COST`); with
+both, jumps rose to 27 % on two of the ten annotated pieces, and 0.4 brought them back to
+at most 25 % (alignment 0.901 -> 0.912 in the mean; the correlation of the running music
+intensity with the drawn body's speed over 4 s, a noisy measure, 0.19 -> 0.10 in the mean,
+where it had been 0.10 before both)."""
 MIN_RUN_BEATS: int = 4
 """A run is not left for an intensity change, or to leave half time, before it has played
 this many beats."""
@@ -180,6 +184,22 @@ Measured on the drawn dance (alignment music -> motion, default library): 1.0 ->
 the mean of five pieces 0.877 -> 0.896 and left five others as they were (0.852 -> 0.856);
 3.0 gave 0.887."""
 STOP_WINDOW_S: float = 0.05
+HIDDEN_COST: float = 1.0
+"""Cost of landing a beat on a key-pose that is no visible stop (no minimum of the clip's
+joint speed within :data:`STOP_WINDOW_S`): a jump pays it for the key-pose it lands on,
+and the clip playing on is left for a jump that costs less than it where its next
+key-pose is one. 13 % of the default library's key-poses are (the phrase's turns, where
+a big change of the arms carries through the key: ``shoulder_shimmy``'s leaning-back
+keys, ``step_touch``'s touches), and they were half the beats of the drawn dance with no
+stop within 100 ms. Salsa keeps moving through three quarters of its key-poses; there
+the best jump costs 2.5-3.4 (the default library's 0.25-0.94, median 0.43) and the clip
+plays on. Measured on the ten annotated pieces (``dance play --fast``, the drawn motion,
+annotated beats), with :data:`CHANGE_Q` 0.4: music -> motion alignment 0.875 -> 0.906 in
+the mean, higher on 9 (no_work_song 0.922 -> 0.920); with the salsa takes 0.225 -> 0.309,
+higher on all ten; jumps per beat 15-25 % and 20-24 %, as before."""
+HIDDEN_MIN_BEATS: int = 2
+"""Beats a run plays before it is left for a stop (at once: tttheme2's median run fell to
+3 beats; alignment 0.912 in the mean)."""
 HALF_TIME_COST: float = 0.1
 HALF_JUMP_COST: float = 0.5
 """Cost of a move that spans two beats (half time): the beat between has no stop."""
@@ -450,14 +470,18 @@ class Picker:
         from offline.metrics import motion_beats
 
         hidden = []
+        # per node: its key-pose is no visible stop (a beat landed on it shows none)
+        self._hidden_at = np.zeros(n, dtype=bool)
+        pos = 0
         for c in db.clips:
             keys = np.asarray(c.features.keyposes_s, dtype=np.float64)
             stops = motion_beats(c.motion) if c.motion.n_frames > 2 else np.zeros(0)
-            if keys.size == 0 or stops.size == 0:
-                hidden.append(1.0)
-                continue
-            near = np.min(np.abs(keys[:, None] - stops[None, :]), axis=1) <= STOP_WINDOW_S
-            hidden.append(1.0 - float(np.mean(near)))
+            near = np.zeros(keys.size, dtype=bool)
+            if keys.size and stops.size:
+                near = np.min(np.abs(keys[:, None] - stops[None, :]), axis=1) <= STOP_WINDOW_S
+            hidden.append(1.0 - float(np.mean(near)) if keys.size else 1.0)
+            self._hidden_at[pos : pos + keys.size] = ~near
+            pos += keys.size
         self._hidden = STOP_WEIGHT * np.asarray(hidden)
         self._usable = usable[nc] & same_next
         self._rest = self._rest_poses(db, graph, usable)
@@ -600,7 +624,13 @@ class Picker:
         return best
 
     def _leave_reason(
-        self, node: int, beats: int, period_s: float, quantile: float, start_s: float
+        self,
+        node: int,
+        beats: int,
+        period_s: float,
+        quantile: float,
+        start_s: float,
+        span: int = 1,
     ) -> str | None:
         """Why the clip that plays on from ``node`` should be left at ``start_s``, or None."""
         if node in self._recent(start_s):
@@ -611,12 +641,14 @@ class Picker:
         ):
             return "run"
         played_beats = (start_s - since) / max(period_s, 1e-9)
-        if played_beats < MIN_RUN_BEATS - 0.5:
-            return None
-        if beats > 1:
-            return "half"  # playing on needs half time: a clip with a stop on every beat
-        if abs(quantile - q0) >= CHANGE_Q:
-            return "change"
+        if played_beats >= MIN_RUN_BEATS - 0.5:
+            if beats > 1:
+                return "half"  # playing on needs half time: a clip with a stop on every beat
+            if abs(quantile - q0) >= CHANGE_Q:
+                return "change"
+        hidden = self._hidden_at[min(node + span, self._hidden_at.size - 1)]
+        if hidden and played_beats >= HIDDEN_MIN_BEATS - 0.5:
+            return "hidden"  # the next beat would land on a key-pose that shows no stop
         return None
 
     def _choose(
@@ -646,11 +678,15 @@ class Picker:
         """
         at_s = now_s if start_s is None else start_s
         cont = self._continuation(node, period_s) if node is not None else None
+        bar = np.inf  # a jump costing more than this plays on instead
         if cont is not None:
             assert node is not None
             beats_c, s_c, span_c = cont
-            if self._leave_reason(node, beats_c, period_s, quantile, at_s) is None:
+            why = self._leave_reason(node, beats_c, period_s, quantile, at_s, span_c)
+            if why is None:
                 return node, beats_c, s_c, "continue", span_c
+            if why == "hidden":
+                bar = HIDDEN_COST  # playing on costs that much
         recent = self._recent(at_s)
         usage, run = self._clip_costs(at_s, period_s)
         if node is None:
@@ -687,7 +723,9 @@ class Picker:
         runway = RUNWAY_COST * np.clip(1.0 - self._left[cands] / RUNWAY_KEYS, 0.0, 1.0)
         best_cost = np.inf
         best: tuple[int, int, float, str, int] = (int(cands[0]), 1, 1.0, "jump", 1)
-        for span, beats in ((k, b) for k in range(1, MAX_SPAN + 1) for b in (1, 2)):
+        # leaving for a stop: a half-time move would leave the beat between without one
+        halves = (1,) if np.isfinite(bar) else (1, 2)
+        for span, beats in ((k, b) for k in range(1, MAX_SPAN + 1) for b in halves):
             s = self._span_gap[span - 1, cands] / (beats * period_s)
             ok = (s >= WIDE_MIN) & (s <= WIDE_MAX)
             with np.errstate(divide="ignore", invalid="ignore"):  # inf gaps: no next key-pose
@@ -711,12 +749,16 @@ class Picker:
                 + runway
                 + self._skate[clip_of]
                 + self._hidden[clip_of]
+                + HIDDEN_COST * self._hidden_at[np.minimum(cands + span, self._hidden_at.size - 1)]
             )
             cost = np.where(ok, cost, np.inf)
             i = int(np.argmin(cost))
             if cost[i] < best_cost:
                 best_cost = float(cost[i])
                 best = (int(cands[i]), beats, float(s[i]), "jump", span)
+        if cont is not None and best_cost > bar:
+            assert node is not None
+            return node, cont[0], cont[1], "continue", cont[2]
         if np.isfinite(best_cost):
             if cont is not None and node is not None and node in recent and best[0] in recent:
                 # every way out repeats too: playing on is no worse and needs no seam

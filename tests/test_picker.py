@@ -281,3 +281,61 @@ def test_no_move_plays_longer_than_max_run(
     assert _longest_move_run(library, _run(_picker(library), beats, music)) <= MAX_RUN_S + 0.01
     monkeypatch.setattr(Picker, "_move_ran_out", lambda self, until_s: False)
     assert _longest_move_run(library, _run(_picker(library), beats, music)) > MAX_RUN_S + 1.0
+
+
+def _drawn_misses(picker: Picker, beats: np.ndarray, music: np.ndarray) -> tuple[float, float]:
+    """(share of the beats after the first 4 s with no stop of the drawn body within 100 ms,
+    by the independent joint-speed detector; share of moves that jump)."""
+    from offline.metrics import motion_beats
+    from realtime_dance.record import Recorder
+
+    rec = Recorder(picker, 60.0)
+    period = float(beats[1] - beats[0])
+    moves = []
+    for i, b in enumerate(beats):
+        now = float(b) - LEAD_S
+        rec.until(now)
+        move = picker.on_beat(float(b), period, float(music[i]), now)
+        if move is not None:
+            moves.append(move)
+    rec.finish(float(beats[-1]))
+    stops = motion_beats(rec.motion())
+    inner = beats[(beats >= beats[0] + 4.0) & (beats <= beats[-1] - 1.0)]
+    miss = float(np.mean(np.min(np.abs(inner[:, None] - stops[None, :]), axis=1) > 0.1))
+    jumps = float(np.mean([m.kind != "continue" for m in moves]))
+    return miss, jumps
+
+
+def test_beats_land_on_key_poses_that_show_a_stop(library: tuple) -> None:
+    """Issue 13: a beat lands on a key-pose the eye sees as a stop (HIDDEN_COST). The
+    default library's phrase turns (shoulder_shimmy leaning back, step_touch's touches)
+    have key-poses the body moves through; played on, they left beats of the drawn dance
+    with no stop near them (measured: 2-4 % of the beats with the rule at 110, 120 and 150
+    BPM, 5-7 % without)."""
+    with_rule, without, jumps = [], [], []
+    for bpm in (110.0, 120.0, 150.0):
+        beats = 1.0 + (60.0 / bpm) * np.arange(300)
+        music = np.full(beats.size, 2.6)
+        miss, share = _drawn_misses(_picker(library), beats, music)
+        with_rule.append(miss)
+        jumps.append(share)
+        blind = _picker(library)
+        blind._hidden_at[:] = False  # the rule off: every key-pose taken for a stop
+        without.append(_drawn_misses(blind, beats, music)[0])
+    assert np.mean(with_rule) <= 0.04 and np.mean(without) >= np.mean(with_rule) + 0.02, (
+        with_rule,
+        without,
+    )
+    assert max(jumps) <= 0.25, jumps
+
+
+def test_salsa_plays_on_through_its_key_poses(tmp_path: Path) -> None:
+    """Salsa keeps moving through most of its key-poses: there no jump is cheaper than
+    playing on, so the hidden-stop rule must not turn the dance into a collage."""
+    folder = ROOT / "assets" / "motions" / "cmu_salsa"
+    db = MotionDatabase.build(folder, cache_dir=tmp_path, progress=False)
+    picker = Picker(db, build_graph(db, cache_dir=tmp_path))
+    assert picker._hidden_at.mean() > 0.5  # most salsa key-poses show no stop
+    beats = 1.0 + 0.5 * np.arange(160)
+    _, jumps = _drawn_misses(picker, beats, np.full(beats.size, 2.6))
+    assert jumps <= 0.3, jumps
