@@ -184,7 +184,7 @@ Measured on the drawn dance (alignment music -> motion, default library): 1.0 ->
 the mean of five pieces 0.877 -> 0.896 and left five others as they were (0.852 -> 0.856);
 3.0 gave 0.887."""
 STOP_WINDOW_S: float = 0.05
-HIDDEN_COST: float = 1.0
+HIDDEN_COST: float = 0.5
 """Cost of landing a beat on a key-pose that is no visible stop (no minimum of the clip's
 joint speed within :data:`STOP_WINDOW_S`): a jump pays it for the key-pose it lands on,
 and the clip playing on is left for a jump that costs less than it where its next
@@ -194,12 +194,13 @@ keys, ``step_touch``'s touches), and they were half the beats of the drawn dance
 stop within 100 ms. Salsa keeps moving through three quarters of its key-poses; there
 the best jump costs 2.5-3.4 (the default library's 0.25-0.94, median 0.43) and the clip
 plays on. Measured on the ten annotated pieces (``dance play --fast``, the drawn motion,
-annotated beats), with :data:`CHANGE_Q` 0.4: music -> motion alignment 0.875 -> 0.906 in
-the mean, higher on 9 (no_work_song 0.922 -> 0.920); with the salsa takes 0.225 -> 0.309,
-higher on all ten; jumps per beat 15-25 % and 20-24 %, as before."""
+annotated beats), with :data:`CHANGE_Q` 0.4: music -> motion alignment 0.875 -> 0.894 in
+the mean (1.0: 0.906, but the intensity match lost: loud music's moves 0.08 quantile above
+quiet music's, 0.25 at 0.5 and without the term); with the salsa takes 0.225 -> 0.270
+(1.0: 0.309); jumps per beat 15-22 % and 20-24 %, as before."""
 HIDDEN_MIN_BEATS: int = 2
-"""Beats a run plays before it is left for a stop (at once: tttheme2's median run fell to
-3 beats; alignment 0.912 in the mean)."""
+"""Beats a run plays before it is left for a stop (at once, with :data:`HIDDEN_COST` 1.0:
+tttheme2's median run fell to 3 beats)."""
 HALF_TIME_COST: float = 0.1
 HALF_JUMP_COST: float = 0.5
 """Cost of a move that spans two beats (half time): the beat between has no stop."""
