@@ -223,23 +223,31 @@ def test_seams_never_change_what_was_drawn_and_keep_the_stops(library: tuple) ->
     assert at_seams >= 0.75 and at_seams >= elsewhere - 0.15, (at_seams, elsewhere)
 
 
-def _seam_jolts(picker: Picker, beats: np.ndarray, music: np.ndarray) -> tuple[float, int]:
-    """(share of seams where the drawn mean joint speed over the beat after the seam is
-    more than 1.5x that over the beat before, or less than 1/1.5; number of seams)."""
-    from offline.metrics import pace_changes
+def _drawn(picker: Picker, beats: np.ndarray, music: np.ndarray) -> tuple[Any, list]:
+    """(the motion as drawn at 60 fps, the moves committed) of a steady beat grid."""
     from realtime_dance.record import Recorder
 
     rec = Recorder(picker, 60.0)
     period = float(beats[1] - beats[0])
-    seams = []
+    moves = []
     for i, b in enumerate(beats):
         now = float(b) - LEAD_S
         rec.until(now)
         move = picker.on_beat(float(b), period, float(music[i]), now)
-        if move is not None and move.seam is not None:
-            seams.append(move.start_s)
+        if move is not None:
+            moves.append(move)
     rec.finish(float(beats[-1]))
-    return pace_changes(rec.motion(), np.asarray(seams), period), len(seams)
+    return rec.motion(), moves
+
+
+def _seam_jolts(picker: Picker, beats: np.ndarray, music: np.ndarray) -> tuple[float, int]:
+    """(share of seams where the drawn mean joint speed over the beat after the seam is
+    more than 1.5x that over the beat before, or less than 1/1.5; number of seams)."""
+    from offline.metrics import pace_changes
+
+    motion, moves = _drawn(picker, beats, music)
+    seams = np.asarray([m.start_s for m in moves if m.seam is not None])
+    return pace_changes(motion, seams, float(beats[1] - beats[0])), int(seams.size)
 
 
 def test_seams_keep_the_pace(library: tuple, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -290,20 +298,10 @@ def _drawn_misses(
     by the independent joint-speed detector; share of moves that jump; share of moves that
     close on a key-pose ``hidden`` marks as no visible stop, the picker's own by default)."""
     from offline.metrics import motion_beats
-    from realtime_dance.record import Recorder
 
     hidden = picker._hidden_at.copy() if hidden is None else hidden
-    rec = Recorder(picker, 60.0)
-    period = float(beats[1] - beats[0])
-    moves = []
-    for i, b in enumerate(beats):
-        now = float(b) - LEAD_S
-        rec.until(now)
-        move = picker.on_beat(float(b), period, float(music[i]), now)
-        if move is not None:
-            moves.append(move)
-    rec.finish(float(beats[-1]))
-    stops = motion_beats(rec.motion())
+    motion, moves = _drawn(picker, beats, music)
+    stops = motion_beats(motion)
     inner = beats[(beats >= beats[0] + 4.0) & (beats <= beats[-1] - 1.0)]
     miss = float(np.mean(np.min(np.abs(inner[:, None] - stops[None, :]), axis=1) > 0.1))
     jumps = float(np.mean([m.kind != "continue" for m in moves]))
