@@ -141,10 +141,10 @@ CHANGE_Q: float = 0.4
 """A change of the music intensity quantile since the run began this large asks for
 another move (the streaming path has no structure analysis: an intensity change is its
 segment boundary). 0.3 until the picker left clips for stops (:data:`HIDDEN_COST`); with
-both, jumps rose to 27 % on two of the ten annotated pieces, and 0.4 brought them back to
-at most 25 % (alignment 0.901 -> 0.912 in the mean; the correlation of the running music
-intensity with the drawn body's speed over 4 s, a noisy measure, 0.19 -> 0.10 in the mean,
-where it had been 0.10 before both)."""
+both (measured with :data:`HIDDEN_COST` at 1.0), jumps rose to 27 % on two of the ten
+annotated pieces, and 0.4 brought them back to at most 25 % (alignment 0.901 -> 0.912 in
+the mean; the correlation of the running music intensity with the drawn body's speed over
+4 s, a noisy measure, 0.19 -> 0.10 in the mean, where it had been 0.10 before both)."""
 MIN_RUN_BEATS: int = 4
 """A run is not left for an intensity change, or to leave half time, before it has played
 this many beats."""
