@@ -600,6 +600,11 @@ class Picker:
         :data:`MAX_RUN_S` in a row by ``until_s``."""
         return self._run is not None and until_s - self._run[1] > MAX_RUN_S
 
+    def _lands_hidden(self, nodes: int | np.ndarray, span: int) -> np.ndarray:
+        """Whether a move of ``span`` key-pose intervals from ``nodes`` closes on a key-pose
+        that shows no stop (:data:`HIDDEN_COST`)."""
+        return self._hidden_at[np.minimum(np.asarray(nodes) + span, self._hidden_at.size - 1)]
+
     def _continuation(self, node: int, period_s: float) -> tuple[int, float, int] | None:
         """(beats, stretch, span) to play on from ``node`` in its clip, or None: the next
         key-pose (or one of the next :data:`MAX_SPAN`) one or two beats away at a stretch
@@ -647,8 +652,7 @@ class Picker:
                 return "half"  # playing on needs half time: a clip with a stop on every beat
             if abs(quantile - q0) >= CHANGE_Q:
                 return "change"
-        hidden = self._hidden_at[min(node + span, self._hidden_at.size - 1)]
-        if hidden and played_beats >= HIDDEN_MIN_BEATS - 0.5:
+        if self._lands_hidden(node, span) and played_beats >= HIDDEN_MIN_BEATS - 0.5:
             return "hidden"  # the next beat would land on a key-pose that shows no stop
         return None
 
@@ -679,15 +683,14 @@ class Picker:
         """
         at_s = now_s if start_s is None else start_s
         cont = self._continuation(node, period_s) if node is not None else None
-        bar = np.inf  # a jump costing more than this plays on instead
+        for_stop = False  # leaving only because the next key-pose shows no stop
         if cont is not None:
             assert node is not None
             beats_c, s_c, span_c = cont
             why = self._leave_reason(node, beats_c, period_s, quantile, at_s, span_c)
             if why is None:
                 return node, beats_c, s_c, "continue", span_c
-            if why == "hidden":
-                bar = HIDDEN_COST  # playing on costs that much
+            for_stop = why == "hidden"
         recent = self._recent(at_s)
         usage, run = self._clip_costs(at_s, period_s)
         if node is None:
@@ -725,7 +728,7 @@ class Picker:
         best_cost = np.inf
         best: tuple[int, int, float, str, int] = (int(cands[0]), 1, 1.0, "jump", 1)
         # leaving for a stop: a half-time move would leave the beat between without one
-        halves = (1,) if np.isfinite(bar) else (1, 2)
+        halves = (1,) if for_stop else (1, 2)
         for span, beats in ((k, b) for k in range(1, MAX_SPAN + 1) for b in halves):
             s = self._span_gap[span - 1, cands] / (beats * period_s)
             ok = (s >= WIDE_MIN) & (s <= WIDE_MAX)
@@ -750,14 +753,15 @@ class Picker:
                 + runway
                 + self._skate[clip_of]
                 + self._hidden[clip_of]
-                + HIDDEN_COST * self._hidden_at[np.minimum(cands + span, self._hidden_at.size - 1)]
+                + HIDDEN_COST * self._lands_hidden(cands, span)
             )
             cost = np.where(ok, cost, np.inf)
             i = int(np.argmin(cost))
             if cost[i] < best_cost:
                 best_cost = float(cost[i])
                 best = (int(cands[i]), beats, float(s[i]), "jump", span)
-        if cont is not None and best_cost > bar:
+        if cont is not None and for_stop and best_cost > HIDDEN_COST:
+            # playing on into the hidden key-pose costs HIDDEN_COST: cheaper than this jump
             assert node is not None
             return node, cont[0], cont[1], "continue", cont[2]
         if np.isfinite(best_cost):
