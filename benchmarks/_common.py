@@ -377,6 +377,8 @@ SWING_BPMS = (90.0, 120.0, 160.0)
 INTRO_BPMS = (100.0, 128.0, 150.0)
 BREAK_BPMS = (100.0, 140.0)
 PLAIN_BPMS = (60.0, 80.0, 100.0, 140.0, 170.0, 200.0)
+LONG_INTRO_S = 15.0
+"""Length of the long off-beat intros [s]: longer than the online tracker's free bars."""
 SYNTH_S = 30.0
 """Length of the swung and plain cases [s]; the intro and break cases are 25-39 s."""
 
@@ -401,7 +403,10 @@ class SyntheticCase:
 
 
 def synthetic_cases(seed: int = 20261217) -> Any:
-    """The synthetic table's pieces, one at a time (each 25-39 s), each from its own seed."""
+    """The synthetic table's pieces, one at a time (each 25-44 s), each from its own seed.
+
+    "long intro" is an off-beat intro of :data:`LONG_INTRO_S`, longer than the online
+    tracker's free bars."""
     import numpy as np
 
     from offline import signals
@@ -431,6 +436,12 @@ def synthetic_cases(seed: int = 20261217) -> Any:
         y, beats = signals.drum_pattern(bpm, SYNTH_S, sr=SYNTH_SR, rng=rng(i))
         i += 1
         yield SyntheticCase(f"drums @ {bpm:.0f}", "plain", bpm, y, beats)
+    for bpm in INTRO_BPMS:  # last, so that the cases above keep their seeds
+        beats_in = round(LONG_INTRO_S * bpm / 60.0)
+        y, beats, band_s = signals.offbeat_intro(bpm, intro_beats=beats_in, sr=SYNTH_SR, rng=rng(i))
+        i += 1
+        event = int(np.argmin(np.abs(beats - band_s)))
+        yield SyntheticCase(f"long intro @ {bpm:.0f}", "intro", bpm, y, beats, event)
 
 
 def synthetic_scores(case: SyntheticCase, est: Any) -> dict[str, float]:
@@ -477,7 +488,8 @@ SYNTH_NOTES = (
     "phase: median position of the tracker's beats after 5 s relative to the nearest true beat,"
     " in beats\n  (0 on the beat, -0.33 on a 2/3 swung eighth, +-0.5 on the straight off-beat)."
     "\nentry (off-beat intro): true beats from the band's entry (a downbeat after 16 beats of"
-    " off-beat\n  stabs) to the first of 4 consecutive beats within 70 ms of true ones;"
+    " off-beat\n  stabs; 15 s of them in a long intro) to the first of 4 consecutive beats"
+    " within 70 ms of\n  true ones;"
     " 0 = on the beat at once.\nF after, relock (break + pickup: 24 beats of groove, 8 of pad"
     " with a fill of sixteenths in the\n  last, 32 of groove): F (70 ms, untrimmed) after"
     " the break, and true beats from the break's end\n  to 4 consecutive correct beats."

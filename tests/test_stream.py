@@ -17,7 +17,7 @@ from offline.errors import ParameterError
 from offline.metrics import hit_f_measure
 from offline.signals import break_with_pickup, click_track, drum_pattern, offbeat_intro, swung_band
 from realtime_dance.stream.analysis import StreamAnalyzer
-from realtime_dance.stream.beats import FREE_S, MIN_LEAD_S, OnlineBeatTracker
+from realtime_dance.stream.beats import FREE_S, MIN_LEAD_S, RISE_UNTIL_S, OnlineBeatTracker
 from realtime_dance.stream.cqt import SlidingCQT
 from realtime_dance.stream.onset import OnlineOnset
 from realtime_dance.stream.ring import RingBuffer
@@ -353,6 +353,25 @@ def test_tracker_leaves_an_off_beat_intro_when_the_band_comes_in() -> None:
     assert late is not None and late <= 4
     f, _, _ = hit_f_measure(truth[truth > band_s + 4.0], t[t > band_s + 4.0])
     assert f >= 0.95
+
+
+@pytest.mark.parametrize("bpm", [100, 150])
+def test_tracker_leaves_an_intro_longer_than_the_free_bars(bpm: int) -> None:
+    """15 s of off-beat stabs, past the free bars, then the band: the grid that locked on
+    the stabs is left a few beats after the band comes in (held 29 beats to the end of
+    the piece before the band's rise could move it without the minute's agreement)."""
+    intro_beats = round(15.0 * bpm / 60.0)
+    y, truth, band_s = offbeat_intro(
+        bpm, intro_beats=intro_beats, band_beats=32, sr=SR, rng=np.random.default_rng(3)
+    )
+    assert FREE_S + 2.0 < band_s < RISE_UNTIL_S  # past the free bars (they start at ~2 s)
+    an = StreamAnalyzer(SR)
+    t = np.array([b.t_s for b in an.push(y)])
+    before = t[(t > 6.0) & (t < band_s)]
+    on_before, _, _ = hit_f_measure(truth[(truth > 6.0) & (truth < band_s)], before)
+    assert on_before < 0.2  # it did lock on the stabs: the case is the one meant
+    late = _first_run_on(t, truth, band_s)
+    assert late is not None and late <= 5
 
 
 def test_tracker_holds_the_beat_through_a_syncopated_passage() -> None:

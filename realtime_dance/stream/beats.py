@@ -35,10 +35,10 @@ published about two seconds after the sound starts and re-decided through the fi
 where another grid has won them for :data:`FREE_EVIDENCE_S`, or at once where the music
 has just grown: the band coming in); after that another grid is taken only on
 :data:`JUDGE_AFTER` beats in a row of clear evidence (:data:`JUDGE_RATIO`) that the minute
-agrees with. So an off-beat intro within the first bars is left a few beats after the band
-comes in, and a syncopated passage mid-song does not pull a grid that the song has
-confirmed; the price is that an off-beat intro longer than :data:`FREE_S` is held until
-the band has outweighed it in the minute's comparison.
+agrees with, unless the music has just grown within the first :data:`RISE_UNTIL_S` of
+sound (an intro longer than the free bars, whose minute is mostly the intro). So an
+off-beat intro is left a few beats after the band comes in, and a syncopated passage
+mid-song does not pull a grid that the song has confirmed.
 """
 
 from __future__ import annotations
@@ -125,6 +125,16 @@ RISE_RATIO: float = 1.2
 after an intro): then the newest bars decide on one beat. The synthetic off-beat intros
 grow 1.5-2x at the band's entry."""
 RISE_BEFORE_S: float = 4.0
+RISE_UNTIL_S: float = 20.0
+"""Sound [s] until which a rise (:data:`RISE_RATIO`) after the free bars lets the last bars
+(weighted as in them, :data:`FREE_DECAY`) move the grid on :data:`JUDGE_AFTER` beats
+without the minute's agreement: an off-beat intro longer than :data:`FREE_S`. Without it
+the band's beats had to outweigh the intro in the minute's comparison: 15 s intros of
+off-beat stabs at 90-150 BPM were held 29 beats to more than 48 after the band came in
+(4 with it), harp_harmony's 14.8 s lock-in was 13.4 s; the ten reference pieces and the
+other synthetic cases are unchanged (replaying their envelopes). Later in the song a
+rise may be a loud syncopated passage: coconut_run2 (F 0.960) fell to 0.92 without the
+limit, where its band comes back after a break at 18 s."""
 JUDGE_RATIO: float = 1.15
 """After :data:`FREE_S`, another grid's comb must beat the current one's by this ratio..."""
 JUDGE_AFTER: int = 2
@@ -502,9 +512,10 @@ class OnlineBeatTracker:
         beats in a row of :data:`FREE_EVIDENCE_S` (at most :data:`FREE_AFTER`), or on one
         beat when the music has just grown (:meth:`_risen`); later another grid must win it by
         :data:`JUDGE_RATIO` on :data:`JUDGE_AFTER` beats in a row *and* lead the long
-        comb. The long comb is what tells an off-beat intro (little history, soon
-        outweighed by the band) from a syncopated passage mid-song (a minute of
-        history that the grid has collected). Measured while building it on the ten
+        comb, except where the music has just grown before :data:`RISE_UNTIL_S`. The long
+        comb is what tells an off-beat intro (little history, soon outweighed by the
+        band) from a syncopated passage mid-song (a minute of history that the grid has
+        collected). Measured while building it on the ten
         reference pieces (replaying their envelopes, before the free bars' decay):
         weighting the long comb's beats by 0.98 or 0.995 per beat instead of alike let
         a 14 s off-beat passage of ``ultimate_run`` pull the grid off (mean F 0.933,
@@ -514,7 +525,11 @@ class OnlineBeatTracker:
         width = np.where(offs == 0.0, SEARCH, JUDGE_LOCAL)
         local = np.linspace(-1.0, 1.0, 9)[None, :] * width[:, None] * period
         cands = (expected + offs[:, None] * period + local).reshape(-1)
-        decay = FREE_DECAY if self.free else COMB_DECAY
+        free = self.free
+        # the band coming in after an intro longer than the free bars: the minute is
+        # mostly the intro, so the newest bars decide and need not win it too
+        intro = not free and self._active < RISE_UNTIL_S * self.fps and self._risen()
+        decay = FREE_DECAY if free or intro else COMB_DECAY
         comb = self._comb(x, first, cands, period, decay=decay)
         comb = comb.reshape(offs.size, -1).max(axis=1)
         # the same comparison over the whole long history, the grids exactly where they are:
@@ -527,7 +542,6 @@ class OnlineBeatTracker:
         if self.swing is None:
             ratio = np.where(np.isclose(self._offsets, 0.5), ratio, 0.0)
         best = int(np.argmax(ratio))
-        free = self.free
         needed_ratio = FREE_RATIO if free else JUDGE_RATIO
         won = ratio > needed_ratio
         self._votes = np.where(won, self._votes + 1, 0)
@@ -537,7 +551,7 @@ class OnlineBeatTracker:
             need = min(FREE_AFTER, int(np.ceil(FREE_EVIDENCE_S * self.fps / period)))
             take = bool(self._votes[best] >= need or self._risen())
         else:
-            take = bool(self._votes[best] >= JUDGE_AFTER and long[1 + best] > long[0])
+            take = bool(self._votes[best] >= JUDGE_AFTER and (intro or long[1 + best] > long[0]))
         if take:
             shift = float(self._offsets[best])
             self._votes[:] = 0
