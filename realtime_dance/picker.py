@@ -11,8 +11,8 @@ Schedule. When the tracker publishes beat ``b`` (at least a quarter second ahead
 picker
 
 1. *retimes* the move that is playing so that its closing key-pose lands on ``b``: from
-   the pose shown now to that key-pose, linearly in time (a speed change of a few per
-   cent at the moment of publication). If that would need a speed outside
+   the pose shown now, at the speed it has, to that key-pose (a speed change of a few
+   per cent spread over what is left of the move). If that would need a speed outside
    [:data:`RETIME_MIN`, :data:`RETIME_MAX`] (a tempo jump, a re-anchored grid), another
    key-pose of the clip is chosen, the one whose speed is closest to 1 (*re-anchor*);
    if none fits (the move started just before ``b``), the move lands on the beat after
@@ -41,7 +41,9 @@ the clip at its own speed from key-pose to key-pose (``"idle"``). When the music
 :meth:`Picker.settle` brings the dancer within a beat into a standing pose where it rests
 (breathing, a weight shift) until a beat is published again, and plays on from there.
 
-Seams (:meth:`Picker.sample`). Each move maps music time linearly onto its clip; the root
+Seams (:meth:`Picker.sample`). Each move maps music time onto its clip by a cubic that
+slows into the key-poses at both ends (:data:`DWELL`, the offline time warp's dwell) and
+makes the time up between them, so the body holds the stop on the beat; the root
 is turned about the vertical and moved so that a jump carries on where the previous clip
 stood (heading and root position; placing it on the outgoing pose's planted foot instead
 made the feet slide more at the seams: 10 % of the frames within 0.25 s of a seam against
@@ -77,6 +79,7 @@ from offline.synthesis.facing import (
     yaw_quats,
 )
 from offline.synthesis.graph import MOVE_MIN, POSE_MIN, MotionGraph
+from offline.synthesis.synthesize import KEYPOSE_DWELL
 from offline.synthesis.transitions import (
     from_chart,
     seam_chart,
@@ -88,6 +91,15 @@ from offline.synthesis.transitions import (
 STRETCH_MIN: float = float(STRETCHES[0])
 """Slowest stretch of a move (clip seconds per music second), as Eq. 22's range."""
 STRETCH_MAX: float = float(STRETCHES[-1])
+DWELL: float = KEYPOSE_DWELL
+"""How much a move slows into the key-poses at its ends (:meth:`Move.clip_time`): the
+offline warp's dwell, so the body holds the stop on the beat in both paths. With moves
+mapped linearly the speed changed at each key-pose by the ratio of the two moves'
+stretches, and the drawn body's joint-speed minimum lay a frame or two off the beat on
+half the beats; with the dwell (``dance play --fast``, the ten annotated pieces, drawn
+motion against the annotated beats, music -> motion, mean of ten) the alignment rose
+0.893 -> 0.942 with the default library and 0.271 -> 0.543 with the salsa takes, which
+move through most of their key-poses and now slow at them."""
 RETIME_MIN: float = 0.5
 """Slowest speed a playing move may be retimed to before another key-pose is chosen."""
 RETIME_MAX: float = 2.0
@@ -102,6 +114,12 @@ SEAM_MARGIN_S: float = 1.0 / 60.0
 """Time kept between the commit and the first frame the seam may change [s] (a frame)."""
 SEAM_DT: float = 1.0 / 120.0
 """Sample step of the poses either side of a seam when its jump is fitted [s]."""
+INTENSITY_WEIGHT: float = 1.0
+"""Cost per unit of |quantile difference| between a move's intensity (Eq. 6) and the
+music's (Eq. 21) in a jump's choice. Higher weights follow a change of the music more
+(4: loud music's moves 0.24 of a quantile above quiet music's, against 0.12, over 27
+synthetic tempi and block lengths) but chase a steady song's beat-to-beat wander: 15-23 %
+of seams changed the body's pace by 1.5x, against 4 % (``test_seams_keep_the_pace``)."""
 STRETCH_WEIGHT: float = 2.0
 """Cost per unit of |log stretch| in the choice (against |quantile difference| of intensity)."""
 HISTORY_S: float = 12.0
@@ -295,24 +313,60 @@ class Move:
     """Graph node the move starts from."""
     cut_s: float | None = None
     """Where a rest cut the move short [s] (it is shown up to there)."""
-    # retiming: music time `pivot_s` shows clip time `pivot_c`; before it the original map
+    # retiming: music time `pivot_s` shows clip time `pivot_c` at `pivot_v` clip seconds
+    # per music second; before it the original map
     pivot_s: float | None = None
     pivot_c: float = 0.0
+    pivot_v: float = 0.0
+    before: Move | None = None
+    """The move as it was before its last retime: its map is what was shown up to the pivot."""
 
     @property
     def stretch(self) -> float:
         """Clip seconds per music second over the whole move."""
         return (self.c1_s - self.c0_s) / max(self.end_s - self.start_s, 1e-9)
 
+    @property
+    def dwells(self) -> bool:
+        """Whether the map slows into its key-poses (:data:`DWELL`): a move on the beat
+        grid, not an idle step or a rest."""
+        return DWELL > 0.0 and not self.kind.startswith(("idle", "rest"))
+
     def clip_time(self, t_s: float) -> float:
-        """Clip time shown at music time ``t_s`` (extrapolated past either end)."""
-        if self.pivot_s is not None and t_s >= self.pivot_s:
+        """Clip time shown at music time ``t_s`` (extrapolated past either end).
+
+        A cubic from the opening key-pose to the closing one that plays ``1 - DWELL`` as
+        fast as the move's stretch at both (the offline time warp's dwell,
+        :data:`offline.synthesis.synthesize.KEYPOSE_DWELL`) and faster between, so the
+        stop on the beat is held a little; after a retime, from the pose shown at the
+        pivot at the speed it had there. Idle steps and rests map linearly.
+        """
+        if not self.dwells:
+            if self.pivot_s is not None and t_s >= self.pivot_s:
+                span = max(self.end_s - self.pivot_s, 1e-9)
+                return self.pivot_c + (self.c1_s - self.pivot_c) * (t_s - self.pivot_s) / span
+            if self.pivot_s is not None:
+                span = max(self.pivot_s - self.start_s, 1e-9)
+                return self.c0_s + (self.pivot_c - self.c0_s) * (t_s - self.start_s) / span
+            return self.c0_s + self.stretch * (t_s - self.start_s)
+        held = 1.0 - DWELL
+        if self.pivot_s is None:
+            v = held * self.stretch
+            return _eased(t_s, self.start_s, self.end_s, self.c0_s, self.c1_s, v, v)
+        if t_s >= self.pivot_s:
             span = max(self.end_s - self.pivot_s, 1e-9)
-            return self.pivot_c + (self.c1_s - self.pivot_c) * (t_s - self.pivot_s) / span
-        if self.pivot_s is not None:
-            span = max(self.pivot_s - self.start_s, 1e-9)
-            return self.c0_s + (self.pivot_c - self.c0_s) * (t_s - self.start_s) / span
-        return self.c0_s + self.stretch * (t_s - self.start_s)
+            v1 = held * (self.c1_s - self.pivot_c) / span
+            return _eased(t_s, self.pivot_s, self.end_s, self.pivot_c, self.c1_s, self.pivot_v, v1)
+        if self.before is not None:
+            return self.before.clip_time(t_s)
+        span = max(self.pivot_s - self.start_s, 1e-9)
+        v0 = held * (self.pivot_c - self.c0_s) / span
+        return _eased(t_s, self.start_s, self.pivot_s, self.c0_s, self.pivot_c, v0, self.pivot_v)
+
+    def clip_speed(self, t_s: float) -> float:
+        """Clip seconds per music second at ``t_s`` (the map's slope, by a central
+        difference of a millisecond)."""
+        return (self.clip_time(t_s + 5e-4) - self.clip_time(t_s - 5e-4)) / 1e-3
 
     def as_event(self, clip_name: str, *, final: bool = False) -> dict[str, object]:
         """The ``--events`` record of this move (DESIGN.md §5).
@@ -348,6 +402,26 @@ class Move:
             "kind": self.kind,
             "emitted_at_s": round(self.committed_at_s, 4),
         }
+
+
+def _eased(t: float, a: float, b: float, ca: float, cb: float, va: float, vb: float) -> float:
+    """The cubic (Hermite) map from music time ``a`` to ``b`` [s] onto clip time ``ca`` to
+    ``cb`` [s], ``va`` and ``vb`` clip seconds per music second at its ends, linear at
+    those slopes outside ``[a, b]``. The start slope is clamped to keep it monotone
+    (Fritsch and Carlson: both slopes at most three times the secant's together)."""
+    span = b - a
+    secant = (cb - ca) / span if span > 1e-9 else 0.0
+    if secant <= 0.0:
+        return ca + secant * (t - a)
+    m1 = min(max(vb / secant, 0.0), 3.0)
+    m0 = min(max(va / secant, 0.0), 3.0 - m1)
+    if t <= a:
+        return ca + m0 * secant * (t - a)
+    if t >= b:
+        return cb + m1 * secant * (t - b)
+    u = (t - a) / span
+    w = (u**3 - 2.0 * u**2 + u) * m0 + (3.0 - 2.0 * u) * u**2 + (u**3 - u**2) * m1
+    return ca + (cb - ca) * w
 
 
 def _seam_peak_deg_s(seam: Seam) -> float:
@@ -741,7 +815,7 @@ class Picker:
             else:
                 jolt = np.zeros(cands.size)
             cost = (
-                np.abs(self._quantile[cands] - quantile)
+                INTENSITY_WEIGHT * np.abs(self._quantile[cands] - quantile)
                 + jolt
                 + STRETCH_WEIGHT * np.abs(np.log(s))
                 + OUTSIDE_WEIGHT * outside
@@ -860,6 +934,7 @@ class Picker:
         if prev is not None and prev.kind != "rest" and 0 <= prev.start_node < prev.node:
             played = self._speed[prev.start_node : prev.node]
             speed_before = float(played.mean()) * prev.stretch
+
         if idle:
             if node is not None and self._usable[node]:
                 start, beats, s, kind, span = node, 1, 1.0, "idle", 1
@@ -917,6 +992,7 @@ class Picker:
         if beats_left is not None:
             move = replace(move, beats_left=beats_left)
             self.moves[-1] = move
+        shown = move  # its map is what has been drawn up to the pivot
         pivot = max(now_s, move.start_s)
         if beat_s <= pivot + 1e-3:
             return
@@ -940,7 +1016,15 @@ class Picker:
                 kind=move.kind + "+reanchor",
             )
             self.fallbacks["reanchor"] = self.fallbacks.get("reanchor", 0) + 1
-        self.moves[-1] = replace(move, pivot_c=c_now, pivot_s=pivot, end_s=beat_s)
+        v_now = max(0.0, shown.clip_speed(pivot)) if move.dwells else 0.0
+        self.moves[-1] = replace(
+            move,
+            pivot_c=c_now,
+            pivot_s=pivot,
+            pivot_v=v_now,
+            end_s=beat_s,
+            before=shown if move.dwells and pivot > move.start_s else None,
+        )
 
     def on_beat(
         self, beat_s: float, period_s: float, music_intensity: float | None, now_s: float

@@ -79,23 +79,35 @@ def test_no_immediate_repeats(library: tuple) -> None:
             assert (clip, c0) != (clip2, c02), f"node repeated after {t2 - t:.1f} s"
 
 
-def test_intensity_follows_the_music(library: tuple) -> None:
-    picker = _picker(library)
-    beats = 1.0 + 0.5 * np.arange(120)
-    music = np.where((np.arange(120) // 30) % 2 == 0, 1.0, 3.0)  # quiet, loud, quiet, loud
+def _loud_minus_quiet(picker: Picker, period_s: float) -> float:
+    """Mean motion intensity quantile of the moves started in loud music less that in quiet
+    music: 120 beats, 30 quiet, 30 loud, 30 quiet, 30 loud."""
+    n = 120
+    beats = 1.0 + period_s * np.arange(n)
+    music = np.where((np.arange(n) // 30) % 2 == 0, 1.0, 3.0)
     moves = _run(picker, beats, music)
     q = picker._quantile  # motion intensity quantile of each node
-    loud = [
-        q[picker.graph.nearest_node(m.clip, m.c0_s)]
-        for m in moves
-        if music[int((m.start_s - 1.0) / 0.5) % 120] > 2
-    ]
-    quiet = [
-        q[picker.graph.nearest_node(m.clip, m.c0_s)]
-        for m in moves
-        if music[int((m.start_s - 1.0) / 0.5) % 120] < 2
-    ]
-    assert np.mean(loud) > np.mean(quiet) + 0.2
+    level = [music[min(n - 1, round((m.start_s - 1.0) / period_s))] for m in moves]
+    start = [q[picker.graph.nearest_node(m.clip, m.c0_s)] for m in moves]
+    loud = [x for x, v in zip(start, level, strict=True) if v > 2]
+    quiet = [x for x, v in zip(start, level, strict=True) if v < 2]
+    return float(np.mean(loud) - np.mean(quiet))
+
+
+def test_intensity_follows_the_music(library: tuple, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Loud music gets livelier moves than quiet music, over five tempi (100-150 BPM).
+
+    One tempo alone is one trajectory of a chaotic choice: at 120 BPM the gap was 0.32
+    before the moves slowed into their key-poses (DWELL) and 0.09 after, while the mean
+    over 27 tempi and block lengths stayed 0.12. Measured over these five: 0.16 without
+    the dwell, 0.12 with it, -0.02 with the intensity term off."""
+    import realtime_dance.picker as P
+
+    periods = (0.4, 0.45, 0.5, 0.55, 0.6)
+    gaps = [_loud_minus_quiet(_picker(library), p) for p in periods]
+    monkeypatch.setattr(P, "INTENSITY_WEIGHT", 0.0)
+    blind = [_loud_minus_quiet(_picker(library), p) for p in periods]
+    assert np.mean(gaps) >= 0.08 and np.mean(gaps) >= np.mean(blind) + 0.08, (gaps, blind)
 
 
 def test_tempo_jump_and_silence_never_stall(library: tuple) -> None:
@@ -264,8 +276,10 @@ def test_seams_keep_the_pace(library: tuple, monkeypatch: pytest.MonkeyPatch) ->
     monkeypatch.setattr(P, "SPEED_WEIGHT", 0.0)
     share0, n0 = _seam_jolts(_picker(library), beats, music)
     assert n >= 15 and n0 >= 15, (n, n0)
-    # measured: 0.04 of 47 seams, 0.29 of 49 without the speed term
-    assert share <= 0.15 and share0 >= share + 0.15, (share, share0)
+    # measured: 0.04 of 47 seams, 0.16 of 50 without the speed term (0.29 before the
+    # moves slowed into their key-poses: the beats either side of a seam now both end
+    # slowly, and the mean speeds over them differ less)
+    assert share <= 0.15 and share0 >= share + 0.1, (share, share0)
 
 
 def _longest_move_run(library: tuple, moves: list) -> float:
@@ -312,12 +326,13 @@ def _drawn_misses(
 def test_beats_land_on_key_poses_that_show_a_stop(library: tuple) -> None:
     """Issue 13: a beat lands on a key-pose the eye sees as a stop (HIDDEN_COST). The
     default library's phrase turns (shoulder_shimmy leaning back, step_touch's touches)
-    have key-poses the body moves through; played on, they left beats of the drawn dance
-    with no stop near them. Measured at 110, 120 and 150 BPM: 2.8-5.5 % of the beats with
-    no stop with the rule, 5.2-6.9 % without; 1.7-3.5 % of the moves close on such a
-    key-pose, 2.0-5.2 % without (on the ten annotated pieces the drawn alignment rose
-    0.875 -> 0.894; a steady synthetic beat leaves fewer runs to leave)."""
-    misses, misses0, landed, landed0, jumps = [], [], [], [], []
+    have key-poses the body moves through in their own clip; the rule closes fewer moves
+    on them. Measured at 110, 120 and 150 BPM: 1.3-1.7 % of the moves close on such a
+    key-pose with the rule, 2.0-5.2 % without. Since the moves slow into their key-poses
+    (DWELL) the drawn body stops on nearly every beat either way (0-2.4 % of the beats with
+    no stop; 2.8-6.9 % before); the rule still counts with the salsa takes (their streamed
+    alignment 0.53 without it, 0.55 with it, measured as the dwell was built)."""
+    misses, landed, landed0, jumps = [], [], [], []
     for bpm in (110.0, 120.0, 150.0):
         beats = 1.0 + (60.0 / bpm) * np.arange(300)
         music = np.full(beats.size, 2.6)
@@ -326,16 +341,39 @@ def test_beats_land_on_key_poses_that_show_a_stop(library: tuple) -> None:
         miss, share, on_hidden = _drawn_misses(picker, beats, music)
         blind = _picker(library)
         blind._hidden_at[:] = False  # the rule off: every key-pose taken for a stop
-        miss0, _, on_hidden0 = _drawn_misses(blind, beats, music, hidden)
+        _, _, on_hidden0 = _drawn_misses(blind, beats, music, hidden)
         misses.append(miss)
-        misses0.append(miss0)
         landed.append(on_hidden)
         landed0.append(on_hidden0)
         jumps.append(share)
     assert all(a <= b for a, b in zip(landed, landed0, strict=True)), (landed, landed0)
-    assert all(a <= b for a, b in zip(misses, misses0, strict=True)), (misses, misses0)
-    assert np.mean(misses0) >= np.mean(misses) + 0.01, (misses, misses0)
+    assert np.mean(landed0) >= np.mean(landed) + 0.01, (landed, landed0)
+    assert max(misses) <= 0.04, misses
     assert max(jumps) <= 0.25, jumps
+
+
+def test_the_body_holds_its_stop_on_the_beat(
+    library: tuple, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 13: a move slows into the key-poses at its ends (DWELL, the offline warp's
+    dwell), so the drawn body's joint-speed minimum sits on the beat, not a frame or two
+    off it. Measured (beat alignment of the drawn stops, sigma 50 ms): 0.96-0.99 with it,
+    0.89-0.95 without, at 110, 120 and 150 BPM."""
+    import realtime_dance.picker as P
+    from offline.metrics import beat_alignment, motion_beats
+
+    def alignment(bpm: float) -> float:
+        beats = 1.0 + (60.0 / bpm) * np.arange(200)
+        motion, _ = _drawn(_picker(library), beats, np.full(beats.size, 2.6))
+        inner = beats[(beats >= 5.0) & (beats <= beats[-1] - 1.0)]
+        return beat_alignment(inner, motion_beats(motion))
+
+    tempi = (110.0, 120.0, 150.0)
+    held = [alignment(bpm) for bpm in tempi]
+    monkeypatch.setattr(P, "DWELL", 0.0)
+    plain = [alignment(bpm) for bpm in tempi]
+    assert all(a >= b + 0.02 for a, b in zip(held, plain, strict=True)), (held, plain)
+    assert min(held) >= 0.93, held
 
 
 def test_salsa_plays_on_through_its_key_poses(tmp_path: Path) -> None:
