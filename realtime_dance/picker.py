@@ -91,15 +91,22 @@ from offline.synthesis.transitions import (
 STRETCH_MIN: float = float(STRETCHES[0])
 """Slowest stretch of a move (clip seconds per music second), as Eq. 22's range."""
 STRETCH_MAX: float = float(STRETCHES[-1])
-DWELL: float = KEYPOSE_DWELL
-"""How much a move slows into the key-poses at its ends (:meth:`Move.clip_time`): the
-offline warp's dwell, so the body holds the stop on the beat in both paths. With moves
-mapped linearly the speed changed at each key-pose by the ratio of the two moves'
-stretches, and the drawn body's joint-speed minimum lay a frame or two off the beat on
-half the beats; with the dwell (``dance play --fast``, the ten annotated pieces, drawn
-motion against the annotated beats, music -> motion, mean of ten) the alignment rose
-0.893 -> 0.942 with the default library and 0.271 -> 0.543 with the salsa takes, which
-move through most of their key-poses and now slow at them."""
+DWELL: float = 0.3
+"""How much a move slows into a key-pose that shows a stop in its clip
+(:meth:`Move.clip_time`, the offline warp's dwell); see :data:`DWELL_MOVING`."""
+DWELL_MOVING: float = KEYPOSE_DWELL
+"""... and into one its clip moves through (:attr:`Picker._hidden_at`; the offline warp's
+:data:`offline.synthesis.synthesize.KEYPOSE_DWELL`). With moves mapped linearly the speed
+changed at each key-pose by the ratio of the two moves' stretches, and the drawn body's
+joint-speed minimum lay a frame or two off the beat on half the beats. The dwell puts it
+on the beat but plays the middle of a move up to ``1 + dwell / 2`` as fast. Measured with
+``dance play --fast`` on the ten annotated pieces (drawn motion against the annotated
+beats, music -> motion, mean of ten; largest per-frame joint displacement within the
+sources' 99th percentile, 8.7 cm, on how many): no dwell 0.893 (8/10); 0.5 everywhere, as
+offline, 0.942 (4/10); 0.3 everywhere 0.944 (6/10); 0.1 0.923 (8/10); 0.3 and 0.5 where
+the clip moves through the key-pose 0.943 (6/10). The salsa takes, which move through two
+thirds of theirs: 0.271, 0.543, 0.394, 0.298 and 0.531. The largest displacements are in
+the middle of the fastest moves (disco_point at 180 BPM, march at 175, arm_pump at 189)."""
 RETIME_MIN: float = 0.5
 """Slowest speed a playing move may be retimed to before another key-pose is chosen."""
 RETIME_MAX: float = 2.0
@@ -320,6 +327,10 @@ class Move:
     pivot_v: float = 0.0
     before: Move | None = None
     """The move as it was before its last retime: its map is what was shown up to the pivot."""
+    dwell0: float = 0.0
+    """How much the map slows into the opening key-pose (:data:`DWELL`)..."""
+    dwell1: float = 0.0
+    """... and into the closing one."""
 
     @property
     def stretch(self) -> float:
@@ -330,13 +341,16 @@ class Move:
     def dwells(self) -> bool:
         """Whether the map slows into its key-poses (:data:`DWELL`): a move on the beat
         grid, not an idle step or a rest."""
-        return DWELL > 0.0 and not self.kind.startswith(("idle", "rest"))
+        return (self.dwell0 > 0.0 or self.dwell1 > 0.0) and not self.kind.startswith(
+            ("idle", "rest")
+        )
 
     def clip_time(self, t_s: float) -> float:
         """Clip time shown at music time ``t_s`` (extrapolated past either end).
 
-        A cubic from the opening key-pose to the closing one that plays ``1 - DWELL`` as
-        fast as the move's stretch at both (the offline time warp's dwell,
+        A cubic from the opening key-pose to the closing one that plays ``1 - dwell0`` and
+        ``1 - dwell1`` as fast as the move's stretch at them (:data:`DWELL`,
+        :data:`DWELL_MOVING`; the offline time warp's dwell,
         :data:`offline.synthesis.synthesize.KEYPOSE_DWELL`) and faster between, so the
         stop on the beat is held a little; after a retime, from the pose shown at the
         pivot at the speed it had there. Idle steps and rests map linearly.
@@ -349,18 +363,17 @@ class Move:
                 span = max(self.pivot_s - self.start_s, 1e-9)
                 return self.c0_s + (self.pivot_c - self.c0_s) * (t_s - self.start_s) / span
             return self.c0_s + self.stretch * (t_s - self.start_s)
-        held = 1.0 - DWELL
         if self.pivot_s is None:
-            v = held * self.stretch
-            return _eased(t_s, self.start_s, self.end_s, self.c0_s, self.c1_s, v, v)
+            v0, v1 = (1.0 - self.dwell0) * self.stretch, (1.0 - self.dwell1) * self.stretch
+            return _eased(t_s, self.start_s, self.end_s, self.c0_s, self.c1_s, v0, v1)
         if t_s >= self.pivot_s:
             span = max(self.end_s - self.pivot_s, 1e-9)
-            v1 = held * (self.c1_s - self.pivot_c) / span
+            v1 = (1.0 - self.dwell1) * (self.c1_s - self.pivot_c) / span
             return _eased(t_s, self.pivot_s, self.end_s, self.pivot_c, self.c1_s, self.pivot_v, v1)
         if self.before is not None:
             return self.before.clip_time(t_s)
         span = max(self.pivot_s - self.start_s, 1e-9)
-        v0 = held * (self.pivot_c - self.c0_s) / span
+        v0 = (1.0 - self.dwell0) * (self.pivot_c - self.c0_s) / span
         return _eased(t_s, self.start_s, self.pivot_s, self.c0_s, self.pivot_c, v0, self.pivot_v)
 
     def clip_speed(self, t_s: float) -> float:
@@ -642,6 +655,11 @@ class Picker:
             return 0.5
         return float(np.mean(np.asarray(hist) < value) + 0.5 * np.mean(np.asarray(hist) == value))
 
+    def _dwell_at(self, node: int) -> float:
+        """How much a move slows into key-pose ``node``: :data:`DWELL_MOVING` where its clip
+        moves through it, else :data:`DWELL`."""
+        return DWELL_MOVING if self._hidden_at[node] else DWELL
+
     def _recent(self, now_s: float) -> set[int]:
         while self._played and self._played[0][0] < now_s - REPEAT_S:
             self._played.popleft()
@@ -914,6 +932,8 @@ class Picker:
             index=self._count,
             beats_left=beats,
             start_node=int(start),
+            dwell0=self._dwell_at(int(start)),
+            dwell1=self._dwell_at(end_node),
         )
         if prev is not None and (jump or prev.kind == "rest"):
             move.seam = self._plan_seam(prev, move, now_s)
@@ -1013,6 +1033,7 @@ class Picker:
                 move,
                 node=int(clip_nodes[ahead][j]),
                 c1_s=float(times[ahead][j]),
+                dwell1=self._dwell_at(int(clip_nodes[ahead][j])),
                 kind=move.kind + "+reanchor",
             )
             self.fallbacks["reanchor"] = self.fallbacks.get("reanchor", 0) + 1
