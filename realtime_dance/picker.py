@@ -41,9 +41,9 @@ the clip at its own speed from key-pose to key-pose (``"idle"``). When the music
 :meth:`Picker.settle` brings the dancer within a beat into a standing pose where it rests
 (breathing, a weight shift) until a beat is published again, and plays on from there.
 
-Seams (:meth:`Picker.sample`). Each move maps music time onto its clip by a cubic that
-slows into the key-poses at both ends (:data:`DWELL`, the offline time warp's dwell) and
-makes the time up between them, so the body holds the stop on the beat; the root
+Seams (:meth:`Picker.sample`). Each move maps music time onto its clip at a pace that dips
+into the key-poses at both ends (:data:`DWELL`, :data:`DIP`; as the offline time warp's
+dwell) and makes the time up between them, so the body holds the stop on the beat; the root
 is turned about the vertical and moved so that a jump carries on where the previous clip
 stood (heading and root position; placing it on the outgoing pose's planted foot instead
 made the feet slide more at the seams: 10 % of the frames within 0.25 s of a seam against
@@ -79,7 +79,6 @@ from offline.synthesis.facing import (
     yaw_quats,
 )
 from offline.synthesis.graph import MOVE_MIN, POSE_MIN, MotionGraph
-from offline.synthesis.synthesize import KEYPOSE_DWELL
 from offline.synthesis.transitions import (
     from_chart,
     seam_chart,
@@ -92,21 +91,25 @@ STRETCH_MIN: float = float(STRETCHES[0])
 """Slowest stretch of a move (clip seconds per music second), as Eq. 22's range."""
 STRETCH_MAX: float = float(STRETCHES[-1])
 DWELL: float = 0.3
-"""How much a move slows into a key-pose that shows a stop in its clip
-(:meth:`Move.clip_time`, the offline warp's dwell); see :data:`DWELL_MOVING`."""
-DWELL_MOVING: float = KEYPOSE_DWELL
-"""... and into one its clip moves through (:attr:`Picker._hidden_at`; the offline warp's
-:data:`offline.synthesis.synthesize.KEYPOSE_DWELL`). With moves mapped linearly the speed
-changed at each key-pose by the ratio of the two moves' stretches, and the drawn body's
-joint-speed minimum lay a frame or two off the beat on half the beats. The dwell puts it
-on the beat but plays the middle of a move up to ``1 + dwell / 2`` as fast. Measured with
-``dance play --fast`` on the ten annotated pieces (drawn motion against the annotated
-beats, music -> motion, mean of ten; largest per-frame joint displacement within the
-sources' 99th percentile, 8.7 cm, on how many): no dwell 0.893 (8/10); 0.5 everywhere, as
-offline, 0.942 (4/10); 0.3 everywhere 0.944 (6/10); 0.1 0.923 (8/10); 0.3 and 0.5 where
-the clip moves through the key-pose 0.943 (6/10). The salsa takes, which move through two
-thirds of theirs: 0.271, 0.543, 0.394, 0.298 and 0.531. The largest displacements are in
-the middle of the fastest moves (disco_point at 180 BPM, march at 175, arm_pump at 189)."""
+"""How much a move's pace dips into a key-pose that shows a stop in its clip
+(:meth:`Move.clip_time`); see :data:`DWELL_MOVING`."""
+DWELL_MOVING: float = 0.7
+"""... and into one its clip moves through (:attr:`Picker._hidden_at`: the salsa takes'
+two thirds, the default library's phrase turns)."""
+DIP: float = 0.25
+"""Share of a move at each end over which its pace dips into the key-pose, as a parabola
+(:func:`_dipped`); the pace between is raised by ``1 / (1 - (d0 + d1) DIP / 3)`` to make
+the time up (1.05-1.13x). Why, measured with ``dance play --fast`` on the ten annotated
+pieces (drawn motion against the annotated beats, music -> motion, mean of ten; largest
+per-frame joint displacement within the sources' 99th percentile, 8.7 cm, on how many):
+with moves mapped linearly the pace changed at each key-pose by the ratio of the two moves'
+stretches, and the drawn body's joint-speed minimum lay a frame or two off the beat on half
+the beats: 0.893 (8/10). A cubic (the offline warp's shape) slowing to 0.5x at both ends
+gave 0.942 but played the middle of a move 1.25x as fast (4/10: the largest displacements
+in the middle of the fastest moves, disco_point at 180 BPM, march at 175); 0.3 and 0.5 where
+the clip moves through the key-pose, 0.943 (6/10); these dips (0.3, 0.7 over a quarter),
+0.946 (8/10). The salsa takes: 0.271 linear, 0.531 cubic, 0.534 dipped, their largest
+displacements 13.6-16.8 cm (cubic 15.0-18.3, linear 13.8-27.5)."""
 RETIME_MIN: float = 0.5
 """Slowest speed a playing move may be retimed to before another key-pose is chosen."""
 RETIME_MAX: float = 2.0
@@ -348,13 +351,13 @@ class Move:
     def clip_time(self, t_s: float) -> float:
         """Clip time shown at music time ``t_s`` (extrapolated past either end).
 
-        A cubic from the opening key-pose to the closing one that plays ``1 - dwell0`` and
-        ``1 - dwell1`` as fast as the move's stretch at them (:data:`DWELL`,
-        :data:`DWELL_MOVING`; the offline time warp's dwell,
-        :data:`offline.synthesis.synthesize.KEYPOSE_DWELL`) and faster between, so the
-        stop on the beat is held a little; after a retime, from the pose shown at the
-        pivot at the speed it had there. Idle steps and rests map linearly.
-        """
+        From the opening key-pose to the closing one at an even pace that dips by
+        ``dwell0`` and ``dwell1`` into them (:data:`DWELL`, :data:`DWELL_MOVING`, over
+        :data:`DIP` of the move; as the offline time warp's dwell,
+        :data:`offline.synthesis.synthesize.KEYPOSE_DWELL`, slows into a key-pose on its
+        beat) and is a little quicker between, so the stop on the beat is held; after a
+        retime, from the pose shown at the pivot at the speed it had there. Idle steps
+        and rests map linearly."""
         if not self.dwells:
             if self.pivot_s is not None and t_s >= self.pivot_s:
                 span = max(self.end_s - self.pivot_s, 1e-9)
@@ -364,17 +367,25 @@ class Move:
                 return self.c0_s + (self.pivot_c - self.c0_s) * (t_s - self.start_s) / span
             return self.c0_s + self.stretch * (t_s - self.start_s)
         if self.pivot_s is None:
-            v0, v1 = (1.0 - self.dwell0) * self.stretch, (1.0 - self.dwell1) * self.stretch
-            return _eased(t_s, self.start_s, self.end_s, self.c0_s, self.c1_s, v0, v1)
+            return _dipped(
+                t_s, self.start_s, self.end_s, self.c0_s, self.c1_s, self.dwell1, None, self.dwell0
+            )
         if t_s >= self.pivot_s:
-            span = max(self.end_s - self.pivot_s, 1e-9)
-            v1 = (1.0 - self.dwell1) * (self.c1_s - self.pivot_c) / span
-            return _eased(t_s, self.pivot_s, self.end_s, self.pivot_c, self.c1_s, self.pivot_v, v1)
+            return _dipped(
+                t_s,
+                self.pivot_s,
+                self.end_s,
+                self.pivot_c,
+                self.c1_s,
+                self.dwell1,
+                self.pivot_v,
+                0.0,
+            )
         if self.before is not None:
             return self.before.clip_time(t_s)
-        span = max(self.pivot_s - self.start_s, 1e-9)
-        v0 = (1.0 - self.dwell0) * (self.pivot_c - self.c0_s) / span
-        return _eased(t_s, self.start_s, self.pivot_s, self.c0_s, self.pivot_c, v0, self.pivot_v)
+        return _dipped(
+            t_s, self.start_s, self.pivot_s, self.c0_s, self.pivot_c, 0.0, None, self.dwell0
+        )
 
     def clip_speed(self, t_s: float) -> float:
         """Clip seconds per music second at ``t_s`` (the map's slope, by a central
@@ -417,23 +428,36 @@ class Move:
         }
 
 
-def _eased(t: float, a: float, b: float, ca: float, cb: float, va: float, vb: float) -> float:
-    """The cubic (Hermite) map from music time ``a`` to ``b`` [s] onto clip time ``ca`` to
-    ``cb`` [s], ``va`` and ``vb`` clip seconds per music second at its ends, linear at
-    those slopes outside ``[a, b]``. The start slope is clamped to keep it monotone
-    (Fritsch and Carlson: both slopes at most three times the secant's together)."""
+def _dipped(
+    t: float, a: float, b: float, ca: float, cb: float, d1: float, m0: float | None, d0: float
+) -> float:
+    """Music time ``a`` to ``b`` [s] onto clip time ``ca`` to ``cb`` [s] at an even pace that
+    dips by ``d1`` (a fraction) over the last :data:`DIP` of the span, as a parabola, and
+    at the start either dips by ``d0`` likewise or (``m0`` given, clip seconds per music
+    second) ramps from the speed ``m0`` over the first :data:`DIP`; the pace between is
+    raised to make the time up. Linear outside ``[a, b]`` at the end speeds."""
     span = b - a
     secant = (cb - ca) / span if span > 1e-9 else 0.0
     if secant <= 0.0:
         return ca + secant * (t - a)
-    m1 = min(max(vb / secant, 0.0), 3.0)
-    m0 = min(max(va / secant, 0.0), 3.0 - m1)
-    if t <= a:
-        return ca + m0 * secant * (t - a)
-    if t >= b:
-        return cb + m1 * secant * (t - b)
+    k = DIP / 3.0  # the area under one parabola (1 - x / DIP)^2 over [0, DIP]
+    if m0 is None:
+        level = 1.0 / (1.0 - (d0 + d1) * k)
+        r0 = level * (1.0 - d0)
+    else:
+        r0 = min(max(m0 / secant, 0.0), 2.0)
+        level = (1.0 - r0 * k) / (1.0 - (1.0 + d1) * k)
+    r1 = level * (1.0 - d1)
     u = (t - a) / span
-    w = (u**3 - 2.0 * u**2 + u) * m0 + (3.0 - 2.0 * u) * u**2 + (u**3 - u**2) * m1
+    if u <= 0.0:
+        return ca + r0 * secant * (t - a)
+    if u >= 1.0:
+        return cb + r1 * secant * (t - b)
+    w = level * u
+    head = k * (1.0 - (1.0 - min(u, DIP) / DIP) ** 3)  # area of the start parabola up to u
+    w += (r0 - level) * head
+    if u > 1.0 - DIP:
+        w -= level * d1 * k * ((u - 1.0 + DIP) / DIP) ** 3
     return ca + (cb - ca) * w
 
 

@@ -100,7 +100,7 @@ def test_intensity_follows_the_music(library: tuple, monkeypatch: pytest.MonkeyP
     One tempo alone is one trajectory of a chaotic choice: at 120 BPM the gap was 0.32
     before the moves slowed into their key-poses (DWELL) and 0.09 after, while the mean
     over 27 tempi and block lengths stayed 0.12. Measured over these five: 0.16 without
-    the dwell, 0.12 with it, -0.04 with the intensity term off."""
+    the dwell, 0.13 with it, -0.02 with the intensity term off."""
     import realtime_dance.picker as P
 
     periods = (0.4, 0.45, 0.5, 0.55, 0.6)
@@ -327,10 +327,10 @@ def test_beats_land_on_key_poses_that_show_a_stop(library: tuple) -> None:
     """Issue 13: a beat lands on a key-pose the eye sees as a stop (HIDDEN_COST). The
     default library's phrase turns (shoulder_shimmy leaning back, step_touch's touches)
     have key-poses the body moves through in their own clip; the rule closes fewer moves
-    on them. Measured at 110, 120 and 150 BPM: 1.7-2.4 % of the moves close on such a
+    on them. Measured at 110, 120 and 150 BPM: 1.7-2.1 % of the moves close on such a
     key-pose with the rule, 2.0-5.2 % without. Since the moves slow into their key-poses
-    (DWELL) the drawn body stops on nearly every beat either way (0-2.1 % of the beats with
-    no stop; 2.8-6.9 % before); the rule still counts with the salsa takes (their streamed
+    (DWELL) the drawn body stops on nearly every beat either way (1.4-3.5 % of the beats
+    with no stop; 2.8-6.9 % before); the rule still counts with the salsa takes (their streamed
     alignment 0.53 without it, 0.55 with it, measured as the dwell was built)."""
     misses, landed, landed0, jumps = [], [], [], []
     for bpm in (110.0, 120.0, 150.0):
@@ -355,10 +355,10 @@ def test_beats_land_on_key_poses_that_show_a_stop(library: tuple) -> None:
 def test_the_body_holds_its_stop_on_the_beat(
     library: tuple, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Issue 13: a move slows into the key-poses at its ends (DWELL, DWELL_MOVING: the
-    offline warp's dwell), so the drawn body's joint-speed minimum sits on the beat, not a
+    """Issue 13: a move slows into the key-poses at its ends (DWELL, DWELL_MOVING, DIP: as
+    the offline warp's dwell), so the drawn body's joint-speed minimum sits on the beat, not a
     frame or two off it. Measured (beat alignment of the drawn stops, sigma 50 ms):
-    0.95-0.98 with it, 0.89-0.95 without, at 110, 120 and 150 BPM."""
+    0.97-0.98 with it, 0.89-0.95 without, at 110, 120 and 150 BPM."""
     import realtime_dance.picker as P
     from offline.metrics import beat_alignment, motion_beats
 
