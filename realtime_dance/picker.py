@@ -368,7 +368,7 @@ class Move:
             return self.c0_s + self.stretch * (t_s - self.start_s)
         if self.pivot_s is None:
             return _dipped(
-                t_s, self.start_s, self.end_s, self.c0_s, self.c1_s, self.dwell1, None, self.dwell0
+                t_s, self.start_s, self.end_s, self.c0_s, self.c1_s, self.dwell0, self.dwell1, None
             )
         if t_s >= self.pivot_s:
             return _dipped(
@@ -377,14 +377,14 @@ class Move:
                 self.end_s,
                 self.pivot_c,
                 self.c1_s,
+                0.0,
                 self.dwell1,
                 self.pivot_v,
-                0.0,
             )
         if self.before is not None:
             return self.before.clip_time(t_s)
         return _dipped(
-            t_s, self.start_s, self.pivot_s, self.c0_s, self.pivot_c, 0.0, None, self.dwell0
+            t_s, self.start_s, self.pivot_s, self.c0_s, self.pivot_c, self.dwell0, 0.0, None
         )
 
     def clip_speed(self, t_s: float) -> float:
@@ -429,7 +429,7 @@ class Move:
 
 
 def _dipped(
-    t: float, a: float, b: float, ca: float, cb: float, d1: float, m0: float | None, d0: float
+    t: float, a: float, b: float, ca: float, cb: float, d0: float, d1: float, m0: float | None
 ) -> float:
     """Music time ``a`` to ``b`` [s] onto clip time ``ca`` to ``cb`` [s] at an even pace that
     dips by ``d1`` (a fraction) over the last :data:`DIP` of the span, as a parabola, and
