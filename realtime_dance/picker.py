@@ -832,11 +832,22 @@ class Picker:
                 assert node is not None
                 return node, cont[0], cont[1], "continue", cont[2]
             assert node is not None
-            # a dead end with no edge: the most similar posture anywhere, not a repeat
+            # a dead end with no edge: the most similar posture anywhere, not a repeat,
+            # whose next key-pose is one beat (or two) away at a stretch within the wide
+            # range where there is one (at the raw gap a take with a long stretch between
+            # key-poses played 3x as fast: a joint moved 30 cm in a frame)
             sim = np.where(self._usable, self.graph.pose[node], -np.inf)
             fresh = np.where(np.isin(np.arange(sim.size), list(recent)), -np.inf, sim)
-            nearest = int(np.argmax(fresh if np.isfinite(fresh).any() else sim))
-            return nearest, 1, float(self._gap[nearest] / period_s), "nearest", 1
+            pool = fresh if np.isfinite(fresh).any() else sim
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s1, s2 = self._gap / period_s, self._gap / (2.0 * period_s)
+            one = (s1 >= WIDE_MIN) & (s1 <= WIDE_MAX)
+            two = (s2 >= WIDE_MIN) & (s2 <= WIDE_MAX)
+            fits = np.where(one | two, pool, -np.inf)
+            nearest = int(np.argmax(fits if np.isfinite(fits).any() else pool))
+            if not one[nearest] and two[nearest]:
+                return nearest, 2, float(s2[nearest]), "nearest", 1
+            return nearest, 1, float(s1[nearest]), "nearest", 1
         gap = self._gap[cands]
         clip_of = self.graph.node_clip[cands]
         is_recent = np.isin(cands, list(recent))

@@ -387,3 +387,23 @@ def test_salsa_plays_on_through_its_key_poses(tmp_path: Path) -> None:
     beats = 1.0 + 0.5 * np.arange(160)
     _, jumps, _ = _drawn_misses(picker, beats, np.full(beats.size, 2.6))
     assert jumps <= 0.3, jumps
+
+
+def test_a_dead_end_jumps_to_a_pose_that_fits_the_beat(
+    library: tuple, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A key-pose with no edge and no next key-pose ("nearest"): the most similar posture
+    whose next key-pose fits one or two beats at a stretch within the wide range. At the
+    raw gap a salsa take with a long stretch between key-poses played 3x as fast in the
+    streamed dance of ultimate_run: a joint moved 30 cm in a frame (the takes: 14 cm)."""
+    from realtime_dance.picker import WIDE_MAX, WIDE_MIN
+
+    picker = _picker(library)
+    picker._edges[:] = False
+    monkeypatch.setattr(Picker, "_continuation", lambda self, node, period_s: None)
+    nodes = np.flatnonzero(picker._usable)[::25]
+    for period_s in (0.3, 0.5, 0.8):
+        for node in nodes:
+            _, beats, s, kind, _ = picker._choose(int(node), period_s, 0.5, 10.0)
+            assert kind == "nearest"
+            assert WIDE_MIN - 1e-9 <= s <= WIDE_MAX + 1e-9, (node, period_s, beats, s)
