@@ -108,8 +108,8 @@ the beats: 0.893 (8/10). A cubic (the offline warp's shape) slowing to 0.5x at b
 gave 0.942 but played the middle of a move 1.25x as fast (4/10: the largest displacements
 in the middle of the fastest moves, disco_point at 180 BPM, march at 175); 0.3 and 0.5 where
 the clip moves through the key-pose, 0.943 (6/10); these dips (0.3, 0.7 over a quarter),
-0.946 (8/10). The salsa takes: 0.271 linear, 0.531 cubic, 0.534 dipped, their largest
-displacements 13.6-16.8 cm (cubic 15.0-18.3, linear 13.8-27.5)."""
+0.946 (8/10). The cleaned salsa takes of ``assets/motions/cmu_salsa``: 0.271 linear,
+0.531 cubic, 0.534 dipped, their largest displacements 13.6-16.8 cm (cubic 15.0-18.3)."""
 RETIME_MIN: float = 0.5
 """Slowest speed a playing move may be retimed to before another key-pose is chosen."""
 RETIME_MAX: float = 2.0
