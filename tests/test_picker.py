@@ -276,10 +276,9 @@ def test_seams_keep_the_pace(library: tuple, monkeypatch: pytest.MonkeyPatch) ->
     monkeypatch.setattr(P, "SPEED_WEIGHT", 0.0)
     share0, n0 = _seam_jolts(_picker(library), beats, music)
     assert n >= 15 and n0 >= 15, (n, n0)
-    # measured: 0.04 of 47 seams, 0.16 of 50 without the speed term (0.29 before the
-    # moves slowed into their key-poses: the beats either side of a seam now both end
-    # slowly, and the mean speeds over them differ less)
-    assert share <= 0.15 and share0 >= share + 0.1, (share, share0)
+    # measured: 0.04 of 48 seams, 0.20 of 50 without the speed term (0.29 of 49 before
+    # the pace dipped into the key-poses)
+    assert share <= 0.15 and share0 >= share + 0.15, (share, share0)
 
 
 def _longest_move_run(library: tuple, moves: list) -> float:
