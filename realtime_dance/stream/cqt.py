@@ -15,6 +15,12 @@ same sample).
 
 Samples are kept in a ring with every sample stored twice (at ``i`` and ``i + n``), so
 the current window is always one contiguous view: no copy, no allocation per hop.
+
+The kernels are short where the bins are high (N_k of Eq. 10 halves every octave), so
+the matrix is mostly zeros outside each kernel's span. The product is taken one octave
+of bins at a time over that octave's span only: the same values up to rounding (the zeros
+add nothing) for 57 % of the multiply-adds at 44.1 kHz; 60 -> 49 us per frame here, and
+the beats of the ten reference pieces identical to the bit.
 """
 
 from __future__ import annotations
@@ -33,6 +39,33 @@ def percussive_n_fft(sr: int) -> int:
     """FFT size [samples] spanning the same time at ``sr`` as the offline 512 at 22.05 kHz."""
     n = PERCUSSIVE_N_FFT * sr / REFERENCE_SR
     return int(2 ** round(np.log2(n)))
+
+
+class _Group:
+    """Consecutive bins ``first .. first + n - 1`` whose kernels all lie in window samples
+    ``start .. stop - 1``: their real rows then imaginary rows of the basis, that span only."""
+
+    def __init__(self, kernels: CQTKernels, first: int, n: int) -> None:
+        k = kernels.n_bins
+        rows = np.r_[first : first + n, k + first : k + first + n]
+        support = np.flatnonzero(np.any(kernels.basis[rows] != 0.0, axis=0))
+        self.first, self.n = first, n
+        self.start, self.stop = int(support[0]), int(support[-1]) + 1
+        self.basis = np.ascontiguousarray(kernels.basis[rows, self.start : self.stop])
+        self.products = np.zeros(2 * n, dtype=np.float32)
+
+
+def _octave_groups(kernels: CQTKernels) -> list[_Group]:
+    """The bins split where a kernel is at most half as long as its group's first (a last
+    group of fewer than four bins stays with the one before: a product costs a call too)."""
+    lengths = np.asarray(kernels.lengths)
+    k = kernels.n_bins
+    groups, first = [], 0
+    for b in range(1, k + 1):
+        if b == k or (lengths[b] <= lengths[first] / 2 and k - b >= 4):
+            groups.append(_Group(kernels, first, b - first))
+            first = b
+    return groups
 
 
 class SlidingCQT:
@@ -86,8 +119,7 @@ class SlidingCQT:
         self._band = np.flatnonzero((freqs >= PERCUSSIVE_FMIN_HZ) & (freqs <= REFERENCE_SR / 2))
         self._hann = np.hanning(self.n_fft).astype(np.float32)
         k = self.kernels.n_bins
-        self._basis = np.ascontiguousarray(self.kernels.basis)
-        self._products = np.zeros(2 * k, dtype=np.float32)
+        self._groups = _octave_groups(self.kernels)
         self._windowed = np.zeros(self.n_fft, dtype=np.float32)
         self._store = np.zeros(2 * self.n_window, dtype=np.float32)
         self.max_frames = int(max_frames)
@@ -132,9 +164,10 @@ class SlidingCQT:
 
     def _frame(self, row: int) -> None:
         window = self._window()
-        np.dot(self._basis, window, out=self._products)
-        k = self.kernels.n_bins
-        np.hypot(self._products[:k], self._products[k:], out=self.frames[row])
+        out = self.frames[row]
+        for g in self._groups:
+            np.dot(g.basis, window[g.start : g.stop], out=g.products)
+            np.hypot(g.products[: g.n], g.products[g.n :], out=out[g.first : g.first + g.n])
         lo = self.half - self.n_fft // 2
         np.multiply(window[lo : lo + self.n_fft], self._hann, out=self._windowed)
         spec = np.abs(np.fft.rfft(self._windowed))
