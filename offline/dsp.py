@@ -201,3 +201,84 @@ def resample_poly(
         idx = m0[a:b, None] - t[None, :] + taps  # into the padded input
         y[a:b] = np.einsum("kt,kt->k", pad[idx], hp[phase[a:b]])
     return y
+
+
+def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Slopes at the knots of the shape-preserving piecewise cubic through ``(x, y)``.
+
+    Fritsch and Carlson's monotone cubic as ``scipy.interpolate.PchipInterpolator`` defines
+    it: at an inner knot, 0 where the two neighbouring secants differ in sign or one is
+    flat, else their weighted harmonic mean, the weights ``2 h_k + h_{k-1}`` and
+    ``h_k + 2 h_{k-1}`` (``h`` the knot spacings); at an end, the three-point estimate,
+    set to 0 where its sign is not the end secant's and to 3 times the secant where the
+    secants change sign and it is larger than that. Two knots: the secant at both.
+
+    Parameters
+    ----------
+    x : np.ndarray [shape=(n,)], strictly increasing, n >= 2
+    y : np.ndarray [shape=(n,)]
+
+    Returns
+    -------
+    np.ndarray [shape=(n,)], float64
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if x.ndim != 1 or x.shape != y.shape or x.size < 2 or np.any(np.diff(x) <= 0):
+        raise ParameterError("pchip_slopes needs n >= 2 strictly increasing x and as many y")
+    h = np.diff(x)
+    secant = np.diff(y) / h
+    if x.size == 2:
+        return np.full(2, secant[0])
+    d = np.zeros_like(y)
+    s0, s1 = secant[:-1], secant[1:]
+    mixed = (np.sign(s0) != np.sign(s1)) | (s0 == 0) | (s1 == 0)
+    w0, w1 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
+    inner = ~mixed
+    d[1:-1][inner] = (w0 + w1)[inner] / (w0[inner] / s0[inner] + w1[inner] / s1[inner])
+
+    def end(h0: float, h1: float, m0: float, m1: float) -> float:
+        e = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+        if np.sign(e) != np.sign(m0):
+            return 0.0
+        if np.sign(m0) != np.sign(m1) and abs(e) > 3 * abs(m0):
+            return 3 * m0
+        return e
+
+    d[0] = end(h[0], h[1], secant[0], secant[1])
+    d[-1] = end(h[-1], h[-2], secant[-1], secant[-2])
+    return d
+
+
+def hermite(x: np.ndarray, y: np.ndarray, slopes: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The piecewise cubic Hermite curve through ``(x, y)`` with ``slopes`` at ``t``.
+
+    As ``scipy.interpolate.CubicHermiteSpline(x, y, slopes, extrapolate=True)(t)``: each
+    piece is the cubic with the two knots' values and slopes, and before the first or after
+    the last knot the end piece goes on.
+
+    Parameters
+    ----------
+    x : np.ndarray [shape=(n,)], strictly increasing, n >= 2
+    y, slopes : np.ndarray [shape=(n,)]
+    t : np.ndarray, any shape
+
+    Returns
+    -------
+    np.ndarray, float64, the shape of ``t``
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    m = np.asarray(slopes, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    i = np.clip(np.searchsorted(x, t, side="right") - 1, 0, x.size - 2)
+    h = x[i + 1] - x[i]
+    u = (t - x[i]) / h
+    u2 = u * u
+    u3 = u2 * u
+    return (
+        (2 * u3 - 3 * u2 + 1) * y[i]
+        + (u3 - 2 * u2 + u) * h * m[i]
+        + (3 * u2 - 2 * u3) * y[i + 1]
+        + (u3 - u2) * h * m[i + 1]
+    )

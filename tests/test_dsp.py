@@ -1,5 +1,6 @@
 """offline.dsp against scipy.signal, whose definitions it follows (and whose import it saves),
-and the numpy Euler angles of offline.motion.skeleton against scipy's Rotation."""
+its monotone cubic against scipy.interpolate, and the numpy Euler angles of
+offline.motion.skeleton against scipy's Rotation."""
 
 from __future__ import annotations
 
@@ -7,11 +8,12 @@ import itertools
 
 import numpy as np
 import pytest
+from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 from scipy.signal import find_peaks
 from scipy.signal import resample_poly as scipy_resample_poly
 from scipy.spatial.transform import Rotation
 
-from offline.dsp import peaks_with_bases, resample_poly
+from offline.dsp import hermite, pchip_slopes, peaks_with_bases, resample_poly
 from offline.errors import ParameterError
 from offline.motion.skeleton import quat_to_euler
 
@@ -69,3 +71,27 @@ def test_euler_angles_are_scipys_and_survive_gimbal_lock() -> None:
     # a repeated axis (proper Euler angles) still works, through scipy
     zxz = quat_to_euler(q[:10], "ZXZ")
     np.testing.assert_allclose(zxz, Rotation.from_quat(q[:10]).as_euler("ZXZ", degrees=True))
+
+
+def test_monotone_cubic_is_scipys() -> None:
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        n = int(rng.integers(2, 12))
+        x = np.cumsum(rng.uniform(0.05, 2.0, size=n))
+        kind = trial % 4
+        if kind == 0:  # a time map: increasing
+            y = np.cumsum(rng.uniform(0.01, 2.0, size=n))
+        elif kind == 1:  # flat stretches and ties
+            y = np.round(rng.normal(size=n))
+        elif kind == 2:  # sign changes at the ends (the 3x rule)
+            y = rng.normal(size=n) * rng.uniform(0.1, 10.0)
+        else:
+            y = np.cumsum(rng.normal(size=n))
+        slopes = pchip_slopes(x, y)
+        np.testing.assert_allclose(slopes, PchipInterpolator(x, y).derivative()(x), atol=1e-12)
+        t = np.linspace(x[0] - 1.0, x[-1] + 1.0, 97)  # extrapolated at both ends too
+        m = rng.normal(size=n)
+        want = CubicHermiteSpline(x, y, m, extrapolate=True)(t)
+        np.testing.assert_allclose(hermite(x, y, m, t), want, rtol=1e-10, atol=1e-10)
+    with pytest.raises(ParameterError):
+        pchip_slopes(np.array([0.0, 0.0, 1.0]), np.zeros(3))

@@ -38,8 +38,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
+from offline.dsp import hermite, pchip_slopes
 from offline.errors import DanceError
 from offline.motion.cleanup import lift_above_floor, plant_feet
 from offline.motion.database import MotionDatabase, move_name
@@ -497,12 +497,11 @@ def time_map(
     if len(xs) < 2:
         return cand.clip_time(times_s, slot)
     x, y = np.array(xs), np.array(ys)
-    pchip = PchipInterpolator(x, y, extrapolate=True)
     # PCHIP's slopes keep the map monotone; scaled down by (1 - dwell) they still do
-    slopes = pchip.derivative()(x)
+    slopes = pchip_slopes(x, y)
     on_beat = np.isin(x, targets)
     slopes = np.where(on_beat, (1.0 - dwell) * slopes, slopes)
-    return CubicHermiteSpline(x, y, slopes, extrapolate=True)(times_s)
+    return hermite(x, y, slopes, times_s)
 
 
 def closing(
