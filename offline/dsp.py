@@ -1,11 +1,16 @@
-"""Two signal routines of our own: peaks with their bases, and polyphase resampling.
+"""Signal routines of our own: peaks with their bases, polyphase resampling, the monotone
+cubic of the key-pose time map, and the 1-D filters (running minimum, maximum and mean,
+Gaussian smoothing).
 
-Both follow the definitions of ``scipy.signal`` (``find_peaks`` with ``distance``,
-``prominence`` and ``plateau_size``; ``resample_poly`` with its Kaiser-windowed filter), and
-the tests check them against it. Why not call scipy: importing ``scipy.signal`` takes 1.2 s
-here (SciPy 1.17 builds its array-API wrappers and parses every docstring at import), the
-largest part of a ``dance synth`` that should take 3 s in all, while these two needs are a
-few dozen lines.
+Each follows the definition of its scipy namesake (``scipy.signal.find_peaks`` with
+``distance``, ``prominence`` and ``plateau_size``; ``resample_poly`` with its
+Kaiser-windowed filter; ``scipy.interpolate.PchipInterpolator`` and
+``CubicHermiteSpline``; ``scipy.ndimage``'s ``minimum_filter1d``, ``maximum_filter1d``,
+``uniform_filter1d`` and ``gaussian_filter1d``), and the tests check them against it, the
+filters to the bit. Why not call scipy: SciPy 1.17 builds its array-API wrappers and
+parses every docstring at import, so importing ``scipy.signal`` took 1.2 s here,
+``scipy.interpolate`` 0.6 s and ``scipy.ndimage`` 0.35 s, the largest part of a ``dance
+synth`` that should take 3 s in all, while these needs are a few dozen lines each.
 """
 
 from __future__ import annotations
@@ -282,3 +287,158 @@ def hermite(x: np.ndarray, y: np.ndarray, slopes: np.ndarray, t: np.ndarray) -> 
         + (3 * u2 - 2 * u3) * y[i + 1]
         + (u3 - u2) * h * m[i + 1]
     )
+
+
+# -- 1-D filters as scipy.ndimage's (whose import, 0.35 s, pulls scipy.special in) ------------
+
+_PAD_MODES = {"nearest": "edge", "reflect": "symmetric", "constant": "constant"}
+
+
+def _padded(x: np.ndarray, before: int, after: int, mode: str, cval: float) -> np.ndarray:
+    """``x`` extended along its first axis as the ndimage ``mode`` does (np.pad is slower
+    than the filters themselves on short signals)."""
+    if mode not in _PAD_MODES:
+        raise ParameterError(f"mode={mode!r}: choose one of {', '.join(_PAD_MODES)}")
+    n = x.shape[0]
+    if mode == "reflect" and (before > n or after > n):
+        width = [(before, after)] + [(0, 0)] * (x.ndim - 1)
+        return np.pad(x, width, mode="symmetric")
+    p = np.empty((n + before + after, *x.shape[1:]), dtype=x.dtype)
+    p[before : before + n] = x
+    if mode == "constant":
+        p[:before] = cval
+        p[before + n :] = cval
+    elif mode == "nearest":
+        p[:before] = x[:1]
+        p[before + n :] = x[n - 1 :]
+    else:  # reflect: the edge sample repeated, then the signal backwards
+        p[:before] = x[:before][::-1]
+        p[before + n :] = x[n - after :][::-1]
+    return p
+
+
+def _extreme_filter(
+    x: np.ndarray,
+    size: int,
+    *,
+    kind: str,
+    axis: int,
+    mode: str,
+    cval: float,
+    origin: int,
+    out: np.ndarray | None,
+) -> np.ndarray:
+    x = np.asarray(x)
+    if size < 1:
+        raise ParameterError(f"size={size} must be at least 1")
+    axis = axis % max(1, x.ndim)
+    # output i looks at inputs i - before .. i - before + size - 1 (scipy's origin convention)
+    before = size // 2 + origin
+    if not 0 <= before < size:
+        raise ParameterError(f"origin={origin} puts the window off its sample (size {size})")
+    result = np.empty_like(x) if out is None else out
+    ufunc = np.minimum if kind == "min" else np.maximum
+    n = x.shape[axis]
+    if x.ndim == 1:  # the common case, without the blocks
+        p = _padded(x, before, size - 1 - before, mode, cval)
+        result[...] = p[:n]
+        for j in range(1, size):
+            ufunc(result, p[j : j + n], out=result)
+        return result
+    # in blocks across the other axis, so that the padded copy stays small; each block
+    # takes the window's samples one shifted view at a time (contiguous passes)
+    other = x.shape[1 - axis] if x.ndim == 2 else 1
+    step = max(1, (1 << 20) // max(1, n + size))
+    for a in range(0, other, step):
+        if x.ndim == 2:
+            idx: list[slice] = [slice(None), slice(None)]
+            idx[1 - axis] = slice(a, a + step)
+            part, dest = x[tuple(idx)], result[tuple(idx)]
+        else:
+            part, dest = x, result
+        p = _padded(np.moveaxis(part, axis, 0), before, size - 1 - before, mode, cval)
+        acc = p[:n].copy()
+        for j in range(1, size):
+            ufunc(acc, p[j : j + n], out=acc)
+        dest[...] = np.moveaxis(acc, 0, axis) if axis else acc
+    return result
+
+
+def minimum_filter1d(
+    x: np.ndarray,
+    size: int,
+    *,
+    axis: int = -1,
+    mode: str = "reflect",
+    cval: float = 0.0,
+    origin: int = 0,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Smallest value within ``size`` samples along ``axis``, as
+    ``scipy.ndimage.minimum_filter1d`` (modes ``nearest``, ``reflect``, ``constant``)."""
+    return _extreme_filter(
+        x, size, kind="min", axis=axis, mode=mode, cval=cval, origin=origin, out=out
+    )
+
+
+def maximum_filter1d(
+    x: np.ndarray,
+    size: int,
+    *,
+    axis: int = -1,
+    mode: str = "reflect",
+    cval: float = 0.0,
+    origin: int = 0,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """Largest value within ``size`` samples along ``axis``, as
+    ``scipy.ndimage.maximum_filter1d``."""
+    return _extreme_filter(
+        x, size, kind="max", axis=axis, mode=mode, cval=cval, origin=origin, out=out
+    )
+
+
+def uniform_filter1d(x: np.ndarray, size: int, *, mode: str = "reflect") -> np.ndarray:
+    """Mean over ``size`` samples of a 1-D ``x``, as ``scipy.ndimage.uniform_filter1d``:
+    the window sum kept as a running sum, one sample in and one out per step."""
+    x = np.asarray(x)
+    if x.ndim != 1 or size < 1:
+        raise ParameterError("uniform_filter1d takes a 1-D array and size >= 1")
+    if x.size == 0:
+        return x.copy()
+    before = size // 2
+    p = _padded(x.astype(np.float64), before, size - 1 - before, mode, 0.0)
+    n = x.size
+    steps = np.empty(n, dtype=np.float64)
+    steps[0] = np.add.accumulate(p[:size])[-1]  # the first window, summed in order
+    steps[1:] = p[size : size - 1 + n] - p[: n - 1]
+    out = np.add.accumulate(steps) / size
+    return out.astype(x.dtype) if np.issubdtype(x.dtype, np.floating) else out
+
+
+def gaussian_filter1d(
+    x: np.ndarray,
+    sigma: float,
+    *,
+    axis: int = -1,
+    mode: str = "reflect",
+    truncate: float = 4.0,
+) -> np.ndarray:
+    """Gaussian smoothing along ``axis``, as ``scipy.ndimage.gaussian_filter1d``: the
+    normalised kernel ``exp(-k^2 / (2 sigma^2))`` for ``|k| <= int(truncate sigma + 0.5)``,
+    the taps summed in pairs from the outermost in, in float64."""
+    x = np.asarray(x)
+    if sigma <= 0:
+        raise ParameterError(f"sigma={sigma} must be positive")
+    axis = axis % max(1, x.ndim)
+    r = int(truncate * float(sigma) + 0.5)
+    k = np.arange(-r, r + 1, dtype=np.float64)
+    w = np.exp(-0.5 / (float(sigma) * float(sigma)) * k**2)
+    w /= w.sum()
+    n = x.shape[axis]
+    p = _padded(np.moveaxis(x.astype(np.float64), axis, 0), r, r, mode, 0.0)
+    out = p[r : r + n] * w[r]
+    for j in range(r, 0, -1):
+        out += (p[r - j : r - j + n] + p[r + j : r + j + n]) * w[r + j]
+    out = np.moveaxis(out, 0, axis) if axis else out
+    return out.astype(x.dtype) if np.issubdtype(x.dtype, np.floating) else out

@@ -28,11 +28,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 from scipy.sparse import csr_array
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
-from offline.dsp import peaks_with_bases
+from offline.dsp import gaussian_filter1d, peaks_with_bases
 from offline.errors import ParameterError
 from offline.motion.body import map_skeleton
 from offline.motion.skeleton import Motion

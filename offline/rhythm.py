@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d, maximum_filter1d, uniform_filter1d
 
+from offline.dsp import gaussian_filter1d, maximum_filter1d, uniform_filter1d
 from offline.errors import ParameterError
 
 BPM_MIN: float = 50.0

@@ -24,8 +24,8 @@ import string
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import grey_dilation, grey_erosion
 
+from offline.dsp import maximum_filter1d, minimum_filter1d
 from offline.errors import ParameterError
 
 CONTEXT_UNITS: int = 2
@@ -247,9 +247,11 @@ def clean_time_lag(
     """
     T = np.asarray(T, dtype=np.float64)
     R = np.nan_to_num(T, nan=0.0, copy=not overwrite)
-    size = (max(1, min_phrase), 1)
-    eroded = grey_erosion(R, size=size, mode="constant", cval=0.0)
-    grey_dilation(eroded, size=size, output=R)
+    size = max(1, min_phrase)
+    # scipy.ndimage's grey erosion and dilation with a (size, 1) line (the dilation's
+    # window mirrored, one sample later for an even size), in offline.dsp
+    eroded = minimum_filter1d(R, size, axis=0, mode="constant", cval=0.0)
+    maximum_filter1d(eroded, size, axis=0, mode="reflect", origin=-1 if size % 2 == 0 else 0, out=R)
     return R
 
 

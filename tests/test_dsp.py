@@ -1,6 +1,6 @@
 """offline.dsp against scipy.signal, whose definitions it follows (and whose import it saves),
-its monotone cubic against scipy.interpolate, and the numpy Euler angles of
-offline.motion.skeleton against scipy's Rotation."""
+its monotone cubic against scipy.interpolate, its 1-D filters against scipy.ndimage, and the
+numpy Euler angles of offline.motion.skeleton against scipy's Rotation."""
 
 from __future__ import annotations
 
@@ -8,11 +8,13 @@ import itertools
 
 import numpy as np
 import pytest
+import scipy.ndimage as ndimage
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 from scipy.signal import find_peaks
 from scipy.signal import resample_poly as scipy_resample_poly
 from scipy.spatial.transform import Rotation
 
+from offline import dsp
 from offline.dsp import hermite, pchip_slopes, peaks_with_bases, resample_poly
 from offline.errors import ParameterError
 from offline.motion.skeleton import quat_to_euler
@@ -95,3 +97,36 @@ def test_monotone_cubic_is_scipys() -> None:
         np.testing.assert_allclose(hermite(x, y, m, t), want, rtol=1e-10, atol=1e-10)
     with pytest.raises(ParameterError):
         pchip_slopes(np.array([0.0, 0.0, 1.0]), np.zeros(3))
+
+
+def test_filters_are_ndimages_to_the_bit() -> None:
+    rng = np.random.default_rng(4)
+    for trial in range(120):
+        x = rng.normal(size=int(rng.integers(1, 150)))
+        if trial % 3 == 0:
+            x = x.astype(np.float32)
+        for mode in ("nearest", "reflect", "constant"):
+            for size in (1, 2, 3, 5, 8):
+                for name in ("minimum_filter1d", "maximum_filter1d"):
+                    want = getattr(ndimage, name)(x, size, mode=mode)
+                    np.testing.assert_array_equal(getattr(dsp, name)(x, size, mode=mode), want)
+        for mode in ("nearest", "reflect"):
+            for size in (3, 100):
+                want = ndimage.uniform_filter1d(x, size, mode=mode)
+                np.testing.assert_array_equal(dsp.uniform_filter1d(x, size, mode=mode), want)
+            for sigma in (0.5, 1.0, 7.3):
+                want = ndimage.gaussian_filter1d(x, sigma, mode=mode)
+                np.testing.assert_array_equal(dsp.gaussian_filter1d(x, sigma, mode=mode), want)
+    # along the first axis of a matrix: the time-lag matrix's erosion and dilation
+    X = rng.normal(size=(60, 45))
+    for size in (1, 2, 3, 8):
+        want = ndimage.grey_erosion(X, size=(size, 1), mode="constant", cval=0.0)
+        got = dsp.minimum_filter1d(X, size, axis=0, mode="constant")
+        np.testing.assert_array_equal(got, want)
+        out = np.empty_like(X)
+        dsp.maximum_filter1d(X, size, axis=0, origin=-1 if size % 2 == 0 else 0, out=out)
+        np.testing.assert_array_equal(out, ndimage.grey_dilation(X, size=(size, 1)))
+    want = ndimage.gaussian_filter1d(X, 1.7, axis=0, mode="nearest")
+    np.testing.assert_array_equal(dsp.gaussian_filter1d(X, 1.7, axis=0, mode="nearest"), want)
+    with pytest.raises(ParameterError):
+        dsp.maximum_filter1d(x, 3, mode="wrap")

@@ -170,8 +170,7 @@ def lift_above_floor(motion: Motion, floor_m: float = 0.0) -> Motion:
     crouches lower than its floor, is lifted; everything else is untouched. A rig without
     recognisable feet is returned as it is.
     """
-    from scipy.ndimage import maximum_filter1d
-
+    from offline.dsp import maximum_filter1d
     from offline.metrics import foot_points
 
     if motion.n_frames == 0:
@@ -241,8 +240,7 @@ def plant_feet(motion: Motion, floor_m: float = 0.0) -> Motion:
     Motion
         Same skeleton, frames and rotations; a rig without recognisable feet unchanged.
     """
-    from scipy.ndimage import gaussian_filter1d
-
+    from offline.dsp import gaussian_filter1d
     from offline.metrics import foot_points
 
     if motion.n_frames < 3:

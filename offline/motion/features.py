@@ -10,9 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
-from offline.dsp import peaks_with_bases
+from offline.dsp import gaussian_filter1d, peaks_with_bases
 from offline.errors import ParameterError
 from offline.motion.body import LINK_NAMES, BodyFrames
 

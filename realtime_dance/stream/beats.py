@@ -47,8 +47,8 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d
 
+from offline.dsp import maximum_filter1d
 from offline.errors import ParameterError
 from offline.rhythm import (
     BPM_MAX,
