@@ -28,8 +28,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_array
-from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from offline.dsp import gaussian_filter1d, peaks_with_bases
 from offline.errors import ParameterError
@@ -218,11 +216,12 @@ def hit_f_measure(
 ) -> tuple[float, float, float]:
     """Beat F-measure with one-to-one matching within ``+- window_s``.
 
-    The matching is a maximum-cardinality bipartite matching (Hopcroft-Karp, scipy) of
-    the pairs with ``|reference - estimate| <= window_s``, as ``mir_eval.util.
-    match_events`` does, so F equals ``mir_eval.beat.f_measure`` on untrimmed lists
-    (this function trims nothing). ``precision = matches / m``, ``recall = matches / n``,
-    ``F = 2 P R / (P + R)`` (0 when P + R = 0).
+    The matching is a maximum-cardinality bipartite matching of the pairs with
+    ``|reference - estimate| <= window_s``, as ``mir_eval.util.match_events`` finds it
+    (Hopcroft-Karp) and :func:`_greedy_matches` does in one pass, so F equals
+    ``mir_eval.beat.f_measure`` on untrimmed lists (this function trims nothing).
+    ``precision = matches / m``, ``recall = matches / n``, ``F = 2 P R / (P + R)`` (0 when
+    P + R = 0).
 
     Parameters
     ----------
@@ -239,20 +238,32 @@ def hit_f_measure(
     window = _positive(window_s, "window_s")
     if ref.size == 0 or est.size == 0:
         return 0.0, 0.0, 0.0
-    # hit pairs as mir_eval's _fast_hit_windows computes them: ref in [est - w, est + w]
-    lo = np.searchsorted(ref, est - window, side="left")
-    hi = np.searchsorted(ref, est + window, side="right")
-    counts = hi - lo
-    rows = np.repeat(np.arange(est.size), counts)
-    starts = np.repeat(np.cumsum(counts) - counts, counts)  # first edge of each row
-    cols = np.repeat(lo, counts) + np.arange(rows.size) - starts
-    graph = csr_array((np.ones(rows.size), (rows, cols)), shape=(est.size, ref.size))
-    match = maximum_bipartite_matching(graph, perm_type="column")  # est -> ref or -1
-    n_hits = int(np.count_nonzero(match >= 0))
+    n_hits = _greedy_matches(ref.tolist(), est.tolist(), window)
     precision = n_hits / est.size
     recall = n_hits / ref.size
     f = 0.0 if n_hits == 0 else 2.0 * precision * recall / (precision + recall)
     return f, precision, recall
+
+
+def _greedy_matches(ref: list[float], est: list[float], window: float) -> int:
+    """Size of the largest one-to-one matching of sorted ``est`` to sorted ``ref`` within
+    ``+- window`` (both ends included, as ``mir_eval``'s hit windows).
+
+    Every estimate's window has the same width, so the windows' starts and ends come in
+    the same order; taking the estimates in order, each matched to the earliest reference
+    still free in its window, is then optimal (a reference skipped now lies before every
+    later window too), and costs one pass instead of scipy's general matching (whose
+    import, ``scipy.sparse``, took 0.16 s of a ``dance synth``).
+    """
+    hits = 0
+    i = 0
+    for e in est:
+        while i < len(ref) and ref[i] < e - window:
+            i += 1
+        if i < len(ref) and ref[i] <= e + window:
+            hits += 1
+            i += 1
+    return hits
 
 
 # ---------------------------------------------------------------- foot skating

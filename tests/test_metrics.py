@@ -138,6 +138,25 @@ def test_hit_f_measure_finds_the_largest_matching() -> None:
     assert M.hit_f_measure([0.0, 0.07], [0.065, 0.135]) == pytest.approx((1.0, 1.0, 1.0))
 
 
+def test_hit_f_measure_matches_as_many_as_a_general_matching() -> None:
+    # crowded windows (many estimates per reference and the reverse): the one-pass greedy
+    # matching against scipy's Hopcroft-Karp on the same pairs
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import maximum_bipartite_matching
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        ref = np.sort(rng.uniform(0, 2.0, rng.integers(1, 40)))
+        est = np.sort(rng.uniform(0, 2.0, rng.integers(1, 40)))
+        window = float(rng.uniform(0.01, 0.3))
+        pairs = np.abs(est[:, None] - ref[None, :]) <= window
+        rows, cols = np.nonzero(pairs)
+        graph = csr_array((np.ones(rows.size), (rows, cols)), shape=pairs.shape)
+        best = int(np.count_nonzero(maximum_bipartite_matching(graph, perm_type="column") >= 0))
+        _, precision, _ = M.hit_f_measure(ref, est, window_s=window)
+        assert round(precision * est.size) == best
+
+
 def test_hit_f_measure_precision_and_recall() -> None:
     f, p, r = M.hit_f_measure([1.0, 2.0, 3.0, 4.0], [1.01, 2.5, 3.02])
     assert (p, r) == pytest.approx((2 / 3, 1 / 2))
