@@ -1,6 +1,7 @@
 """Dance synthesis (offline.synthesis) on the 10 annotated pieces with the CMU salsa clips.
 
     python benchmarks/synthesis.py [--data DIR] [--repeat N] [--pieces N] [--only-contact]
+                                   [--only-speed]
 
 (a) Quality, per piece: ours next to a baseline that joins random library pieces with the
 same transitions (no rhythm or intensity matching): beat alignment music -> motion
@@ -18,14 +19,20 @@ tracker's beats); after the last beat + 2 beats the fastest joint-speed frame (c
 down: each foot's lowest point within 4 cm of the floor; the ankles no more than 45 cm apart).
 (b) Speed: 60 s of music (Vibe Ace) with the salsa library, time per stage, median of N
 (target: under 10 s in all), and how it grows with the library: 1x, 2x and 4x the clips
-(time-shifted copies), with the motion graph cached.
+(time-shifted copies), with the motion graph cached. Then what a user waits for: the
+command ``dance synth`` of Vibe Ace with the 14 clips from start to exit, warm cache, wall
+time of N runs after one that warms it (check: median <= 3 s).
 """
 
 from __future__ import annotations
 
+import os
 import shutil
+import statistics
+import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -320,6 +327,32 @@ def _scaled_library(src: Path, factor: int, out: Path) -> Path:
     return out
 
 
+def command_wall(data: Path, cache: Path, repeat: int) -> None:
+    """Wall time of the whole ``dance synth`` command, start-up and imports included."""
+    song = data / "music" / "recordings" / "Kevin_MacLeod_-_Vibe_Ace.hq.ogg"
+    if not song.is_file():
+        print(f"{song} not found: command timing skipped")
+        return
+    root = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "dance.bvh"
+        cmd = [sys.executable, "-m", "realtime_dance", "synth", str(song), "-o", str(out)]
+        cmd += ["--motions", str(data / "motion" / "cmu_salsa"), "--cache", str(cache)]
+        times = []
+        for k in range(max(1, repeat) + 1):  # the first warms the cache
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, cwd=root)
+            if k:
+                times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    bytecode = "off" if os.environ.get("PYTHONDONTWRITEBYTECODE") else "on"
+    print(
+        f"`dance synth` of Vibe Ace with the 14 clips, warm cache, wall over {len(times)} runs: "
+        f"median {med:.2f} s (min {min(times):.2f}, max {max(times):.2f}; check <= 3 s: "
+        f"{'met' if med <= 3.0 else 'not met'}); .pyc caching {bytecode}\n"
+    )
+
+
 def speed(data: Path, cache: Path, repeat: int) -> None:
     song = data / "music" / "recordings" / "Kevin_MacLeod_-_Vibe_Ace.hq.ogg"
     if not song.is_file():
@@ -373,17 +406,22 @@ def main() -> int:
     p = make_parser(__doc__.splitlines()[0])
     p.add_argument("--pieces", type=int, default=10, help="how many annotated pieces (default 10)")
     p.add_argument("--only-contact", action="store_true", help="only table (c)")
+    p.add_argument(
+        "--only-speed", action="store_true", help="only (b), the speed tables and the command"
+    )
     args = p.parse_args()
     if not require_dir(args.data / "motion" / "cmu_salsa", "CMU salsa clips"):
         return 0
     print_header("Dance synthesis on music/beats with motion/cmu_salsa", repeat=args.repeat)
     cache = Path(tempfile.mkdtemp(prefix="dance-bench-cache-"))
     try:
-        if not args.only_contact:
+        if not (args.only_contact or args.only_speed):
             quality(args.data, cache, args.pieces)
-        contact(args.data, cache, args.pieces)
+        if not args.only_speed:
+            contact(args.data, cache, args.pieces)
         if args.repeat > 0 and not args.only_contact:
             speed(args.data, cache, args.repeat)
+            command_wall(args.data, cache, args.repeat)
     finally:
         shutil.rmtree(cache, ignore_errors=True)
     return 0
