@@ -191,6 +191,24 @@ def hit_f_losses(dance: Dance, music: MusicAnalysis, db: MotionDatabase) -> list
     ]
 
 
+def passages_skating(dance: Dance, db: MotionDatabase) -> float:
+    """Foot skating of the passages the dance is made of, each as its clip plays it: the
+    chosen piece's span of its clip at its stretch (the linear map), no seams, no facing,
+    no foot planting; frames pooled over the pieces."""
+    hits = frames = 0
+    for cand, slot in zip(dance.chosen, dance.slots, strict=True):
+        clip = db.clips[cand.clip].motion
+        tt = cand.clip_time(np.arange(slot.start_s, slot.end_s, 1.0 / clip.fps), slot)
+        tt = tt[(tt >= 0.0) & (tt <= clip.duration_s)]
+        if tt.size < 4:
+            continue
+        # a mirrored piece skates as its original: left for right, the same speeds
+        ratio = metrics.foot_skating_ratio(clip.sample(tt))
+        hits += ratio * tt.size
+        frames += tt.size
+    return hits / frames if frames else float("nan")
+
+
 def contact(data: Path, cache: Path, n_pieces: int) -> None:
     """(c): contact with the floor, seam jumps and the ending, on the written BVH files."""
     from offline.metrics import foot_points, joint_speed
@@ -205,7 +223,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
         ]
     )
     p99, src_max = float(np.percentile(src, 99)), float(src.max())
-    names = ("floor", "seam", "seam99", "rest", "skate", "still", "stand")
+    names = ("floor", "seam", "seam99", "rest", "skate", "passages", "still", "stand")
     rows, checks = [], {k: 0 for k in names}
     pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     tmp = Path(tempfile.mkdtemp(prefix="dance-bench-bvh-"))
@@ -230,6 +248,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
             seam_p99 = float(np.percentile(step[near], 99)) if near.any() else 0.0
             rest_p99 = float(np.percentile(step[~near], 99)) if (~near).any() else 0.0
             skate = metrics.foot_skating_ratio(m)
+            passages = passages_skating(dance, db)
             truth = np.loadtxt(path.with_suffix(".beats"), comments="#", ndmin=2)[:, 0]
             mb = metrics.motion_beats(m)
             align_true = metrics.beat_alignment(truth[truth >= 5.0], mb)
@@ -248,6 +267,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
             checks["seam99"] += seam_p99 <= p99
             checks["rest"] += seam_p99 <= rest_p99
             checks["skate"] += skate <= ours["source_foot_skating_ratio"]
+            checks["passages"] += skate <= passages
             checks["still"] += bool(still < 0.03) if after.any() else True
             checks["stand"] += stands
             rows.append(
@@ -261,6 +281,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                     fmt(100 * float(step.max()), ".1f"),
                     fmt(skate),
                     fmt(ours["source_foot_skating_ratio"]),
+                    fmt(passages),
                     fmt(ours["beat_alignment_music_to_motion"]),
                     fmt(align_true),
                     fmt(m.duration_s - last, ".1f"),
@@ -283,6 +304,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                 "max jump cm",
                 "skating",
                 "sources",
+                "passages",
                 "align (ours)",
                 "align (annot)",
                 "tail s",
@@ -297,14 +319,16 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
         f"sources' p99 ({100 * p99:.1f} cm per frame; their largest {100 * src_max:.1f}) "
         f"{checks['seam']}/{n}, the seams' own p99 <= it {checks['seam99']}/{n}, <= the rest "
         f"of the dance's p99 {checks['rest']}/{n}; foot skating <= the source clips' "
-        f"{checks['skate']}/{n}; still two "
+        f"{checks['skate']}/{n}, <= the danced passages' own {checks['passages']}/{n}; still two "
         f"beats after the last {checks['still']}/{n}; the last pose stands {checks['stand']}/{n}"
     )
     print(
         "jump: the largest displacement of any joint between two frames (at seams: within 0.25 s\n"
         "of one; rest: the frames further from a seam); skating: frames with a foot sliding\n"
         "faster than 0.75 m/s within 5 cm of the floor (offline.metrics), the dance's and the\n"
-        "source clips' it uses; align: music -> motion (sigma 50 ms, joint-speed motion\n"
+        "source clips' it uses (whole), and of the passages it is made of as they play in\n"
+        "their clips (each piece's span at its stretch, no seams, facing or planting);\n"
+        "align: music -> motion (sigma 50 ms, joint-speed motion\n"
         "beats), against our tracker's beats (the report's) and against the annotated ones after\n"
         "5 s; tail: music after the last beat; still: the fastest frame (mean joint speed) two\n"
         "beats after it.\n"

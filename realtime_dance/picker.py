@@ -627,7 +627,7 @@ class Picker:
         """The standing poses a rest may hold: (clip, clip time [s], node) each
         (:func:`offline.synthesis.ending.standing_poses` over the usable nodes)."""
         joints = (
-            StanceJoints(tuple(self._ankles), tuple(self._wrists), self._chest)
+            StanceJoints(tuple(self._ankles), tuple(self._wrists), self._chest, self._body)
             if self._ankles
             else None
         )

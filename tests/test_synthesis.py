@@ -21,6 +21,7 @@ from offline.synthesis.synthesize import Pin, parse_pin, synthesize
 from tests.cli_helpers import ROOT, run_dance
 
 MOTIONS = ROOT / "assets" / "motions"
+SALSA = ROOT.parent / "shared" / "data" / "motion" / "cmu_salsa"
 SR = 22050
 
 
@@ -150,6 +151,28 @@ def test_the_dance_finishes_into_a_stance_after_the_last_beat(music, library) ->
     # and it stays where the dance was (the root's ground position barely moves)
     root = closed.root_positions
     assert np.hypot(*(root[-1] - moving.root_positions[k0])[[0, 2]]) < 0.05
+
+
+@pytest.mark.skipif(not SALSA.is_dir(), reason="the shared CMU salsa takes are not here")
+def test_a_closing_stance_has_both_feet_on_the_librarys_floor(tmp_path: Path) -> None:
+    """Each foot's lowest point, ankle or toe, within STAND_FOOT_M of the floor every clip
+    stands on (height 0). Judged against a take's own key-poses instead, a take that mostly
+    lifts a foot there closed ultimate_run's dance with the right toe 4.5 cm up."""
+    from offline.metrics import foot_points
+    from offline.synthesis.ending import STAND_FOOT_M, StanceJoints, standing_poses
+    from offline.synthesis.graph import build_graph
+
+    db = MotionDatabase.build(SALSA, cache_dir=tmp_path, progress=False)
+    graph = build_graph(db, cache_dir=tmp_path)
+    joints = StanceJoints.of(db.clips[0].motion.skeleton)
+    assert joints is not None
+    usable = np.ones(graph.node_clip.size, dtype=bool)
+    clips, times, _ = standing_poses(db, graph, usable, joints)
+    assert clips.size >= 10  # a choice of stances to close on
+    for c, t in zip(clips.tolist(), times.tolist(), strict=True):
+        pose = db.clips[c].motion.sample(np.array([t]))
+        low = foot_points(pose)[..., 1][:, :, 0].min(axis=1)  # each foot's lowest point
+        assert np.all(low <= STAND_FOOT_M), (db.clips[c].name, t, low)
 
 
 def test_the_written_dance_stands_on_the_floor(dance, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

@@ -15,6 +15,7 @@ music stops (:func:`standing_poses`, :func:`breathe`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,8 +24,12 @@ from offline.motion.database import MotionDatabase
 from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul, quat_slerp
 from offline.synthesis.graph import MotionGraph
 
+if TYPE_CHECKING:
+    from offline.motion.body import BodyMap
+
 STAND_FOOT_M: float = 0.04
-"""A standing pose has both ankles within this height of the clip's lowest [m] ..."""
+"""A standing pose has both feet within this height of the clip's lowest [m] (each foot's
+lowest point, ankle or toe, where the body map knows the toes; else the ankles) ..."""
 STAND_WIDTH_M: float = 0.45
 """... no more than this far apart horizontally [m] ..."""
 HANDS_DOWN_M: float = 0.05
@@ -57,11 +62,27 @@ class StanceJoints:
         Left and right wrist (may be empty: the arms are then not judged).
     chest : int or None
         The joint a breath bends (None: no breath, the weight shift only).
+    body : BodyMap or None
+        The rig's body map, for the toes (:meth:`feet_low_m`); None: the ankles alone.
     """
 
     ankles: tuple[int, ...]
     wrists: tuple[int, ...]
     chest: int | None
+    body: BodyMap | None = None
+
+    def feet_low_m(self, motion: Motion) -> np.ndarray | None:
+        """Height of each foot's lowest point, ankle or toe, per frame: (T, 2) [m], left
+        then right; None without a body map. A foot flat on the floor may carry its ankle
+        higher than the other's (rigs differ from foot to foot: a CMU salsa take's right
+        ankle stands 1 cm above its left), and a foot lifted onto its toe is still down."""
+        if self.body is None:
+            return None
+        pts = self.body.points(motion)
+        return np.stack(
+            [np.minimum(pts[f"{s}_ankle"][:, _UP], pts[f"{s}_toe"][:, _UP]) for s in "lr"],
+            axis=1,
+        )
 
     @classmethod
     def of(cls, skeleton: Skeleton) -> StanceJoints | None:
@@ -74,11 +95,17 @@ class StanceJoints:
             wrists = tuple(body.joints[f"{side}_wrist"] for side in ("l", "r"))
         except (DanceError, KeyError):
             return None
-        return cls(ankles, wrists, body.joints.get("chest"))
+        return cls(ankles, wrists, body.joints.get("chest"), body)
 
 
-def stands(points_m: np.ndarray, joints: StanceJoints, floor_m: float) -> np.ndarray:
-    """Which poses stand: both ankles down, close together, and the arms down, ``(k,)``.
+def stands(
+    points_m: np.ndarray,
+    joints: StanceJoints,
+    floor_m: float,
+    *,
+    feet_low_m: np.ndarray | None = None,
+) -> np.ndarray:
+    """Which poses stand: both feet down, close together, and the arms down, ``(k,)``.
 
     Parameters
     ----------
@@ -86,10 +113,13 @@ def stands(points_m: np.ndarray, joints: StanceJoints, floor_m: float) -> np.nda
         Joint positions (y up), the root first.
     joints : StanceJoints
     floor_m : float [m]
-        The floor the ankles stand on (the lowest they go).
+        The floor the feet stand on (the lowest they go).
+    feet_low_m : np.ndarray [shape=(k, 2)] [m], optional
+        Each foot's lowest point (:meth:`StanceJoints.feet_low_m`); without it the ankles.
     """
     at = points_m[:, list(joints.ankles)]  # (k, 2, 3)
-    low = np.all(at[..., _UP] - floor_m <= STAND_FOOT_M, axis=1)
+    heights = at[..., _UP] if feet_low_m is None else feet_low_m
+    low = np.all(heights - floor_m <= STAND_FOOT_M, axis=1)
     apart = at[:, 0] - at[:, 1]
     apart[:, _UP] = 0.0
     ok = low & (np.linalg.norm(apart, axis=1) <= STAND_WIDTH_M)
@@ -109,7 +139,8 @@ def standing_poses(
 
     Candidates are every usable key-pose node and every clip's first frame (where the
     shipped moves stand at home); a pose stands by :func:`stands` against the clip's floor
-    (the lowest its ankles go over the candidates, 2nd percentile). ``node`` is the node a
+    (the library's floor, height 0, for the feet; the lowest its ankles go over the
+    candidates, 2nd percentile, for a rig whose toes are unknown). ``node`` is the node a
     dance plays on from after a rest (the clip's first for a first frame). Without
     recognisable feet, or where nobody in the library stands still, every usable node.
 
@@ -131,11 +162,19 @@ def standing_poses(
             continue
         cand_t = np.concatenate([[0.0], t[idx]])
         cand_n = np.concatenate([[idx[0]], idx])
-        pts = clip.motion.sample(cand_t).global_transforms()[1]  # (k, J, 3)
-        # the clip's floor: the lowest its ankles go over the candidates (a sample of the
-        # clip; the whole clip's transforms would double the picker's start-up)
-        floor = float(np.percentile(pts[:, list(joints.ankles), _UP], 2))
-        ok = stands(pts, joints, floor)
+        sample = clip.motion.sample(cand_t)
+        pts = sample.global_transforms()[1]  # (k, J, 3)
+        feet = joints.feet_low_m(sample)
+        if feet is None:
+            # the ankles' floor: the lowest they go over the candidates (a sample of the
+            # clip; the whole clip's transforms would double the picker's start-up)
+            floor = float(np.percentile(pts[:, list(joints.ankles), _UP], 2))
+        else:
+            # the feet: the library's floor, where every clip's lowest foot point stands
+            # (offline.motion.cleanup); a take whose key-poses mostly lift a foot would
+            # otherwise judge its stance against a floor above the dance's
+            floor = 0.0
+        ok = stands(pts, joints, floor, feet_low_m=feet)
         clips += [c] * int(ok.sum())
         times += cand_t[ok].tolist()
         nodes += cand_n[ok].tolist()
@@ -276,9 +315,11 @@ def idle(db: MotionDatabase, duration_s: float, fps: float) -> Motion:
         joints = StanceJoints.of(clip.motion.skeleton)
         if joints is None:
             continue
-        pts = clip.motion.cut(0, 1).global_transforms()[1]
-        floor = float(pts[0, list(joints.ankles), _UP].min())
-        if bool(stands(pts, joints, floor)[0]):
+        first = clip.motion.cut(0, 1)
+        pts = first.global_transforms()[1]
+        feet = joints.feet_low_m(first)
+        floor = float(pts[0, list(joints.ankles), _UP].min()) if feet is None else 0.0
+        if bool(stands(pts, joints, floor, feet_low_m=feet)[0]):
             chosen = clip.motion
             break
     n = round(duration_s * fps) + 1
