@@ -113,13 +113,18 @@ def stands(
         Joint positions (y up), the root first.
     joints : StanceJoints
     floor_m : float [m]
-        The floor the feet stand on (the lowest they go).
+        The floor the ankles stand on (the lowest they go), for a rig whose toes are unknown.
     feet_low_m : np.ndarray [shape=(k, 2)] [m], optional
-        Each foot's lowest point (:meth:`StanceJoints.feet_low_m`); without it the ankles.
+        Each foot's lowest point (:meth:`StanceJoints.feet_low_m`), judged against the
+        library's floor, height 0, where :mod:`offline.motion.cleanup` stands every clip
+        (a take whose poses mostly lift a foot would put a floor of its own above the
+        dance's); without it the ankles against ``floor_m``.
     """
     at = points_m[:, list(joints.ankles)]  # (k, 2, 3)
-    heights = at[..., _UP] if feet_low_m is None else feet_low_m
-    low = np.all(heights - floor_m <= STAND_FOOT_M, axis=1)
+    if feet_low_m is None:
+        low = np.all(at[..., _UP] - floor_m <= STAND_FOOT_M, axis=1)
+    else:
+        low = np.all(feet_low_m <= STAND_FOOT_M, axis=1)
     apart = at[:, 0] - at[:, 1]
     apart[:, _UP] = 0.0
     ok = low & (np.linalg.norm(apart, axis=1) <= STAND_WIDTH_M)
@@ -138,9 +143,9 @@ def standing_poses(
     """The standing poses a dance may close or rest on: (clip, clip time [s], node) each.
 
     Candidates are every usable key-pose node and every clip's first frame (where the
-    shipped moves stand at home); a pose stands by :func:`stands` against the clip's floor
-    (the library's floor, height 0, for the feet; the lowest its ankles go over the
-    candidates, 2nd percentile, for a rig whose toes are unknown). ``node`` is the node a
+    shipped moves stand at home); a pose stands by :func:`stands` (its feet against the
+    library's floor; for a rig whose toes are unknown, its ankles against the lowest they
+    go over the candidates, 2nd percentile). ``node`` is the node a
     dance plays on from after a rest (the clip's first for a first frame). Without
     recognisable feet, or where nobody in the library stands still, every usable node.
 
@@ -164,17 +169,10 @@ def standing_poses(
         cand_n = np.concatenate([[idx[0]], idx])
         sample = clip.motion.sample(cand_t)
         pts = sample.global_transforms()[1]  # (k, J, 3)
-        feet = joints.feet_low_m(sample)
-        if feet is None:
-            # the ankles' floor: the lowest they go over the candidates (a sample of the
-            # clip; the whole clip's transforms would double the picker's start-up)
-            floor = float(np.percentile(pts[:, list(joints.ankles), _UP], 2))
-        else:
-            # the feet: the library's floor, where every clip's lowest foot point stands
-            # (offline.motion.cleanup); a take whose key-poses mostly lift a foot would
-            # otherwise judge its stance against a floor above the dance's
-            floor = 0.0
-        ok = stands(pts, joints, floor, feet_low_m=feet)
+        # the ankles' floor: the lowest they go over the candidates (a sample of the clip;
+        # the whole clip's transforms would double the picker's start-up)
+        floor = float(np.percentile(pts[:, list(joints.ankles), _UP], 2))
+        ok = stands(pts, joints, floor, feet_low_m=joints.feet_low_m(sample))
         clips += [c] * int(ok.sum())
         times += cand_t[ok].tolist()
         nodes += cand_n[ok].tolist()
@@ -317,9 +315,8 @@ def idle(db: MotionDatabase, duration_s: float, fps: float) -> Motion:
             continue
         first = clip.motion.cut(0, 1)
         pts = first.global_transforms()[1]
-        feet = joints.feet_low_m(first)
-        floor = float(pts[0, list(joints.ankles), _UP].min()) if feet is None else 0.0
-        if bool(stands(pts, joints, floor, feet_low_m=feet)[0]):
+        floor = float(pts[0, list(joints.ankles), _UP].min())
+        if bool(stands(pts, joints, floor, feet_low_m=joints.feet_low_m(first))[0]):
             chosen = clip.motion
             break
     n = round(duration_s * fps) + 1
