@@ -1,7 +1,7 @@
 """Dance synthesis (offline.synthesis) on the 10 annotated pieces with the CMU salsa clips.
 
     python benchmarks/synthesis.py [--data DIR] [--repeat N] [--pieces N] [--only-contact]
-                                   [--only-speed]
+                                   [--only-speed] [--libraries DIR]
 
 (a) Quality, per piece: ours next to a baseline that joins random library pieces with the
 same transitions (no rhythm or intensity matching): beat alignment music -> motion
@@ -18,10 +18,11 @@ tracker's beats); after the last beat + 2 beats the fastest joint-speed frame (c
 < 0.03 m/s mean over joints, breathing only) and whether the final pose stands (both feet
 down: each foot's lowest point within 4 cm of the floor; the ankles no more than 45 cm apart).
 (b) Speed: 60 s of music (Vibe Ace) with the salsa library, time per stage, median of N
-(target: under 10 s in all), and how it grows with the library: 1x, 2x and 4x the clips
-(time-shifted copies), with the motion graph cached. Then what a user waits for: the
-command ``dance synth`` of Vibe Ace with the 14 clips from start to exit, warm cache, wall
-time of N runs after one that warms it (check: median <= 3 s).
+(target: under 10 s in all), and how it grows with the library: 1x, 10x and 100x the clips
+(time-shifted copies; check: 100x <= 10x the 1x time), beside the whole search of every
+clip for every slot (what the rhythm index saves, and what it costs the dance). Then
+what a user waits for: the command ``dance synth`` of Vibe Ace with the 14 clips from start
+to exit, warm cache, wall time of N runs after one that warms it (check: median <= 3 s).
 """
 
 from __future__ import annotations
@@ -335,19 +336,36 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
     )
 
 
-def _scaled_library(src: Path, factor: int, out: Path) -> Path:
-    """``factor`` x the clips: originals and copies shifted by 0.3, 0.6 and 0.9 s.
+SHIFT_STEP_S: float = 0.025
+"""The n-th copy of a clip in a scaled library starts n times this much later."""
+SCALES: tuple[int, ...] = (1, 10, 100)
+"""Library sizes of the speed table, in copies of each salsa take."""
 
+
+def _scaled_library(src: Path, factor: int, root: Path) -> Path:
+    """A folder of ``factor`` x the clips of ``src``: each original and ``factor - 1`` copies
+    of it, the n-th cut to start ``n`` x :data:`SHIFT_STEP_S` later (its key-poses are the
+    original's, moved).
+
+    The copies are written once into ``root/copies`` and kept there (a 100x library is
+    1,400 files, two minutes to write); ``root/x<factor>`` links to those it needs.
     (Mirrored copies would be the other natural choice, but the CMU skeleton is not
     left-right symmetric to the millimetre, so a mirror is not the same skeleton.)"""
     from offline.motion.bvh import read_bvh
 
+    copies = root / "copies"
+    out = root / f"x{factor}"
+    copies.mkdir(parents=True, exist_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     for path in sorted(src.glob("*.bvh")):
-        m = read_bvh(path)
-        variants = [m] + [m.cut(int(k * 0.3 * m.fps), m.n_frames) for k in (1, 2, 3)]
-        for k, v in enumerate(variants[:factor]):
-            write_bvh(v, out / f"{path.stem}_v{k}.bvh")
+        m = None
+        for k in range(factor):
+            name = f"{path.stem}_v{k:02d}.bvh"
+            if not (copies / name).is_file():
+                m = m or read_bvh(path)
+                write_bvh(m.cut(round(k * SHIFT_STEP_S * m.fps), m.n_frames), copies / name)
+            if not (out / name).exists():
+                (out / name).symlink_to(copies / name)
     return out
 
 
@@ -377,7 +395,7 @@ def command_wall(data: Path, cache: Path, repeat: int) -> None:
     )
 
 
-def speed(data: Path, cache: Path, repeat: int) -> None:
+def speed(data: Path, cache: Path, libraries: Path, repeat: int) -> None:
     song = data / "music" / "recordings" / "Kevin_MacLeod_-_Vibe_Ace.hq.ogg"
     if not song.is_file():
         print(f"{song} not found: speed table skipped")
@@ -399,31 +417,86 @@ def speed(data: Path, cache: Path, repeat: int) -> None:
     print(table(["stage", "s"], stages))
     print(f"target: under 10 s in all -> {total:.2f} s ({10 / total:.1f}x under)\n")
 
-    tmp = Path(tempfile.mkdtemp(prefix="dance-bench-lib-"))
-    try:
-        rows = []
-        ref = None
-        for factor in (1, 2, 4):
-            lib = _scaled_library(salsa, factor, tmp / f"x{factor}")
-            dbx = MotionDatabase.build(lib, cache_dir=cache, progress=False)
-            synthesize(music, dbx, cache_dir=str(cache))  # warm the graph cache
-            t, d = median_time(lambda dbx=dbx: synthesize(music, dbx, cache_dir=str(cache)), repeat)
-            ref = ref or t
-            rows.append(
-                [
-                    f"{factor}x",
-                    len(dbx.clips),
-                    fmt(t),
-                    fmt(t / ref, ".2f"),
-                    fmt(d.timings_s["candidates"]),
-                    fmt(d.timings_s["intensity"]),
-                ]
-            )
-        print("synthesis time against library size (motion graph cached), median of", repeat)
-        print(table(["library", "clips", "synth s", "/ 1x", "candidates s", "intensity s"], rows))
-        print("(linear growth in the number of pieces would be 2.00 and 4.00)")
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    scaling(salsa, music, libraries, repeat)
+
+
+def scaling(salsa: Path, music: MusicAnalysis, libraries: Path, repeat: int) -> None:
+    """Synthesis time against library size (:data:`SCALES`), the index against the whole
+    search (offline.synthesis.candidates: above INDEX_MIN_CLIPS clips a slot is searched
+    among the clips its rhythm index ranks best)."""
+    import offline.synthesis.synthesize as synth_mod
+
+    rows = []
+    ref = None
+    for factor in SCALES:
+        lib = _scaled_library(salsa, factor, libraries)
+        n_files = len(list(lib.glob("*.bvh")))
+        print(f"  ({factor}x: {n_files} clips, analysed once into the cache ...)", file=sys.stderr)
+        MotionDatabase.build(lib, cache_dir=libraries / "cache", progress=False)
+        t_load, dbx = median_time(
+            lambda lib=lib: MotionDatabase.build(
+                lib, cache_dir=libraries / "cache", progress=False
+            ),
+            1,
+        )
+        cache = str(libraries / "cache")
+        synthesize(music, dbx, cache_dir=cache)  # the index and the stances into the cache
+        t, d = median_time(
+            lambda dbx=dbx, cache=cache: synthesize(music, dbx, cache_dir=cache), repeat
+        )
+        ref = ref or t
+        limit = synth_mod.INDEX_MIN_CLIPS
+        try:
+            synth_mod.INDEX_MIN_CLIPS = 1 << 30  # the whole library, every slot
+            t_whole = time.perf_counter()
+            whole = synthesize(music, dbx, cache_dir=cache)
+            t_whole = time.perf_counter() - t_whole
+        finally:
+            synth_mod.INDEX_MIN_CLIPS = limit
+        n_nodes = sum(c.features.keyposes.size for c in dbx.clips)
+        rows.append(
+            [
+                f"{factor}x",
+                len(dbx.clips),
+                n_nodes,
+                fmt(t_load, ".1f"),
+                fmt(t),
+                fmt(t / ref, ".2f"),
+                fmt(d.timings_s["candidates"]),
+                fmt(whole.timings_s["candidates"]),
+                fmt(t_whole),
+                f"{np.mean([c.score for c in d.chosen]):.3f} / "
+                f"{np.mean([c.score for c in whole.chosen]):.3f}",
+                f"{d.coefficient:.3f} / {whole.coefficient:.3f}",
+                f"{d.relaxed[0]:g}, {d.relaxed[1]:g}",
+            ]
+        )
+    print("synthesis time against library size (library analysed and cached), median of", repeat)
+    print(
+        table(
+            [
+                "library",
+                "clips",
+                "key-poses",
+                "load s",
+                "synth s",
+                "/ 1x",
+                "candidates s",
+                "whole: cand. s",
+                "whole: synth s",
+                "rhythm (index / whole)",
+                "Eq. 25 (index / whole)",
+                "edges at",
+            ],
+            rows,
+        )
+    )
+    print(
+        "check: 100x <= 10x the 1x synth time. load: reading the analysed library from the cache\n"
+        "(before synthesis, not in synth s). whole: every clip searched for every slot, one run.\n"
+        "rhythm: mean Eq. 22 score of the chosen pieces; edges at: the connectivity thresholds\n"
+        "(pose, move) the intensity matching ended at (-1, 0: any seam).\n"
+    )
 
 
 def main() -> int:
@@ -432,6 +505,13 @@ def main() -> int:
     p.add_argument("--only-contact", action="store_true", help="only table (c)")
     p.add_argument(
         "--only-speed", action="store_true", help="only (b), the speed tables and the command"
+    )
+    p.add_argument(
+        "--libraries",
+        type=Path,
+        default=None,
+        help="folder to keep the scaled libraries of (b) and their analyses in between runs "
+        "(default: a temporary one; the 100x library takes about 5 minutes to write and analyse)",
     )
     args = p.parse_args()
     if not require_dir(args.data / "motion" / "cmu_salsa", "CMU salsa clips"):
@@ -444,7 +524,8 @@ def main() -> int:
         if not args.only_speed:
             contact(args.data, cache, args.pieces)
         if args.repeat > 0 and not args.only_contact:
-            speed(args.data, cache, args.repeat)
+            libraries = args.libraries or cache / "libraries"
+            speed(args.data, cache, libraries, args.repeat)
             command_wall(args.data, cache, args.repeat)
     finally:
         shutil.rmtree(cache, ignore_errors=True)

@@ -18,9 +18,11 @@ import contextlib
 import os
 import sys
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO
+
+import numpy as np
 
 from offline.errors import OutputError, ParameterError
 
@@ -212,6 +214,32 @@ def atomic_output(path: str | os.PathLike[str], *, what: str = "output") -> Iter
         if isinstance(e, OSError) and not isinstance(e, BrokenPipeError):
             raise _output_error(what, target, e) from None
         raise
+
+
+def cached_arrays(
+    entry: Path, compute: Callable[[], dict[str, np.ndarray]], *, what: str
+) -> dict[str, np.ndarray]:
+    """The arrays of the cache file ``entry`` (``.npz``), or those ``compute()`` returns,
+    then saved there atomically.
+
+    A damaged entry is computed again; an unwritable cache only costs time (nothing is
+    raised). Used for what a library's analysis derives once: the motion graph, the rhythm
+    index, the standing poses.
+    """
+    if entry.is_file():
+        try:
+            with np.load(entry) as z:
+                return {k: z[k] for k in z.files}
+        except Exception:  # a damaged entry is re-made
+            pass
+    arrays = compute()
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_output(entry, what=what) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)  # type: ignore[arg-type]
+    except Exception:  # an unwritable cache only costs time
+        pass
+    return arrays
 
 
 @contextlib.contextmanager

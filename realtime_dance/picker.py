@@ -494,6 +494,7 @@ class Picker:
     def __init__(self, db: MotionDatabase, graph: MotionGraph) -> None:
         if not db.clips:
             raise DanceError(f"the motion library {str(db.folder)!r} has no usable clip")
+        graph.require_dense()  # rows of every pair's similarity are read beat by beat
         self.db = db
         self.graph = graph
         # the move of each clip (tempo variants of one move share it): variety counts moves

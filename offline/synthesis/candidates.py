@@ -17,18 +17,32 @@ that 1 means every beat has a key-pose and every key-pose a beat, whatever the s
 A half-time candidate's score is that against its own beats times :data:`HALF_TIME_WEIGHT`.
 Offsets ``f_o`` are not scanned frame by frame: a good candidate has a key-pose on the
 slot's first beat, so each key-pose of each clip is tried as that anchor.
+
+A big library is not searched whole for every slot. :class:`RhythmIndex` holds, per clip and
+per beat period (clip time, 1 % apart), the best score Eq. 22 gives any of its key-pose
+anchors against a steady beat of 1 to 8 beats; it is built once per library and cached.
+A slot of a library of more than :data:`INDEX_MIN_CLIPS` clips reads off each clip's best at
+the slot's own period over the stretches (a maximum over 21 numbers), and only the
+:data:`INDEX_MIN_CLIPS` clips that promise most are searched exactly. The exact search per
+slot then costs the same whatever the library's size; what grows with it is one
+table look-up per clip (about a thousandth of a clip's exact search). Libraries of up to
+:data:`INDEX_MIN_CLIPS` clips are searched whole, as without the index.
 """
 
 from __future__ import annotations
 
+import hashlib
 import itertools
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from offline.errors import DanceError
-from offline.motion.database import ClipAnalysis, move_name
+from offline.fileio import cached_arrays
+from offline.motion.database import ClipAnalysis, MotionDatabase, default_cache_dir, move_name
 from offline.music import MusicAnalysis
 
 STRETCHES = np.round(np.arange(0.90, 1.1001, 0.01), 2)
@@ -263,8 +277,9 @@ def find_candidates(
         # no beat to match (a rest, a fade-out): any key-pose may start the piece
         variants = [(False, 0, np.zeros(1))]
     stretches = np.asarray(stretches, dtype=np.float64)
+    allowed_set = None if allowed is None else set(allowed)
     for c_idx, clip in enumerate(clips):
-        if allowed is not None and c_idx not in allowed:
+        if allowed_set is not None and c_idx not in allowed_set:
             continue
         keys = clip.features.keyposes_s
         duration = clip.duration_s
@@ -405,3 +420,131 @@ def pinned_candidates(
             )
         )
     return out
+
+
+INDEX_MIN_CLIPS: int = 100
+"""Above this many clips a slot is searched exactly among the this-many clips the
+:class:`RhythmIndex` ranks best for it; up to it, every clip is searched."""
+INDEX_PERIODS_S = np.exp(np.arange(np.log(0.2), np.log(3.3), np.log(1.01)))
+"""The index's beat periods in clip time [s], 1 % apart (the stretch grid's step), 0.2-3.3 s:
+a beat of 40-240 BPM at stretch 0.9-1.1, half-time included."""
+INDEX_VERSION = 1
+
+
+@dataclass(frozen=True)
+class RhythmIndex:
+    """Each clip's best Eq. 22 score against a steady beat, per period and beat count.
+
+    Attributes
+    ----------
+    periods_s : np.ndarray [shape=(P,)] [s]
+        Beat periods in clip time (:data:`INDEX_PERIODS_S`).
+    best : np.ndarray [shape=(C, P, MAX_SLOT_BEATS)], float32
+        ``best[c, p, n - 1]``: the highest ``2 hits / (n + n_keyposes)`` of any key-pose of
+        clip ``c`` taken as the first of ``n`` beats ``periods_s[p]`` apart, over a span of
+        ``n`` periods that ends inside the clip (hits within :data:`TOLERANCE_S`: Eq. 22 at
+        stretch 1 on a steady beat, :func:`rhythm_scores`), 0 where none fits.
+    """
+
+    periods_s: np.ndarray
+    best: np.ndarray
+
+    @classmethod
+    def of_clips(cls, clips: Sequence[ClipAnalysis]) -> RhythmIndex:
+        """Compute the index (about 4 ms a clip)."""
+        periods = INDEX_PERIODS_S
+        best = np.zeros((len(clips), periods.size, MAX_SLOT_BEATS), dtype=np.float32)
+        j = np.arange(MAX_SLOT_BEATS)
+        for c, clip in enumerate(clips):
+            keys = clip.features.keyposes_s
+            if keys.size == 0:
+                continue
+            # beat j of a grid anchored on key-pose k at period p: (P, K, J) clip times
+            tau = keys[None, :, None] + periods[:, None, None] * j[None, None, :]
+            idx = np.clip(np.searchsorted(keys, tau), 1, max(1, keys.size - 1))
+            near = np.minimum(np.abs(tau - keys[idx - 1]), np.abs(tau - keys[idx]))
+            hits = np.cumsum(near <= TOLERANCE_S, axis=2)  # over the first n beats
+            # the key-poses in the n beats' span (the anchor's own included) ...
+            ends = keys[None, :, None] + periods[:, None, None] * (j + 1)[None, None, :]
+            n_keys = np.searchsorted(keys, ends - 1e-9) - np.arange(keys.size)[None, :, None]
+            score = 2.0 * np.minimum(hits, n_keys) / ((j + 1)[None, None, :] + n_keys)
+            # ... and only grids that end inside the clip (as a candidate must)
+            score[ends > clip.duration_s + 1e-9] = 0.0
+            best[c] = score.max(axis=1)
+        return cls(periods, best)
+
+    def rank(
+        self,
+        slot: Slot,
+        allowed: Sequence[int],
+        keep: int,
+        moves: Sequence[str] | None = None,
+    ) -> list[int]:
+        """The ``keep`` clips of ``allowed`` whose best score at the slot's beat promises most.
+
+        The promise of a clip is its index entry at the slot's period times each stretch
+        (the best over them), on the beat and half-time (times :data:`HALF_TIME_WEIGHT`).
+        Equal promises are ordered by a hash of (slot, clip), so that the slots of a library
+        of many equally good clips do not all draw on its first ones. With ``moves`` (the
+        move of each clip of ``allowed``), a move takes at most ``keep // MIN_MOVES`` places
+        before every other move has had its turn: the exact search is to offer
+        :data:`MIN_MOVES` moves, and the tempo variants of one move would fill the list.
+        """
+        rel = slot.beats_s - slot.start_s
+        pool = np.asarray(allowed, dtype=np.int64)
+        promise = np.zeros(pool.size)
+        variants: list[tuple[float, np.ndarray]] = [(1.0, rel)]
+        if rel.size >= 2:
+            variants += [(HALF_TIME_WEIGHT, rel[0::2]), (HALF_TIME_WEIGHT, rel[1::2])]
+        for weight, target in variants:
+            n = min(target.size, MAX_SLOT_BEATS)
+            if n == 0:
+                continue
+            if target.size >= 2:
+                period = float(np.median(np.diff(target)))
+                cols = np.flatnonzero(
+                    (self.periods_s >= STRETCHES[0] * period * 0.995)
+                    & (self.periods_s <= STRETCHES[-1] * period * 1.005)
+                )
+            else:
+                cols = np.arange(self.periods_s.size)
+            if cols.size == 0:
+                continue
+            got = self.best[pool][:, cols, n - 1].max(axis=1) * weight
+            promise = np.maximum(promise, got)
+        # a multiplicative hash of (slot, clip): the same every run, different per slot
+        mask = np.uint64((1 << 32) - 1)
+        tie = (pool.astype(np.uint64) + np.uint64(1)) * np.uint64(2654435761) & mask
+        tie ^= np.uint64(((slot.index + 1) * 2246822519) & ((1 << 32) - 1))
+        tie = tie * np.uint64(2654435761) & mask
+        order = np.lexsort((tie, -np.round(promise, 6)))
+        if moves is not None:
+            cap = max(1, keep // MIN_MOVES)
+            seen: dict[str, int] = {}
+            first: list[int] = []
+            later: list[int] = []
+            for k in order:
+                n = seen.get(moves[k], 0)
+                seen[moves[k]] = n + 1
+                (first if n < cap else later).append(k)
+            order = np.array(first + later, dtype=np.int64)
+        return [int(c) for c in pool[order[:keep]]]
+
+
+def _index_key(db: MotionDatabase) -> str:
+    h = hashlib.sha256(f"rhythm index v{INDEX_VERSION} {TOLERANCE_S}\n".encode())
+    h.update(json.dumps([c.key for c in db.clips]).encode())
+    return h.hexdigest()[:40]
+
+
+def rhythm_index(db: MotionDatabase, *, cache_dir: str | Path | None = None) -> RhythmIndex:
+    """The library's :class:`RhythmIndex`: from the cache if it is there, else built and saved."""
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    entry = cache / f"rhythm-{_index_key(db)}.npz"
+
+    def compute() -> dict[str, np.ndarray]:
+        index = RhythmIndex.of_clips(db.clips)
+        return {"periods_s": index.periods_s, "best": index.best}
+
+    z = cached_arrays(entry, compute, what="rhythm index cache")
+    return RhythmIndex(z["periods_s"], z["best"])

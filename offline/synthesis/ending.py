@@ -14,13 +14,17 @@ music stops (:func:`standing_poses`, :func:`breathe`).
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from offline.errors import DanceError
-from offline.motion.database import MotionDatabase
+from offline.fileio import cached_arrays
+from offline.motion.database import MotionDatabase, default_cache_dir
 from offline.motion.skeleton import Motion, Skeleton, quat_apply, quat_mul, quat_slerp
 from offline.synthesis.graph import MotionGraph
 
@@ -161,24 +165,65 @@ def standing_poses(
     clips: list[int] = []
     times: list[float] = []
     nodes: list[int] = []
-    for c, clip in enumerate(db.clips):
+    for c in range(len(db.clips)):
         idx = np.flatnonzero((nc == c) & usable_nodes)
         if idx.size == 0:
             continue
-        cand_t = np.concatenate([[0.0], t[idx]])
-        cand_n = np.concatenate([[idx[0]], idx])
-        sample = clip.motion.sample(cand_t)
-        pts = sample.global_transforms()[1]  # (k, J, 3)
-        # the ankles' floor: the lowest they go over the candidates (a sample of the clip;
-        # the whole clip's transforms would double the picker's start-up)
-        floor = float(np.percentile(pts[:, list(joints.ankles), _UP], 2))
-        ok = stands(pts, joints, floor, feet_low_m=joints.feet_low_m(sample))
-        clips += [c] * int(ok.sum())
-        times += cand_t[ok].tolist()
-        nodes += cand_n[ok].tolist()
+        cand_t, cand_n = _stances_of_clip(db, c, idx, t[idx], joints)
+        clips += [c] * cand_t.size
+        times += cand_t.tolist()
+        nodes += cand_n.tolist()
     if not clips:
         return nc[every], t[every], every
     return np.asarray(clips), np.asarray(times), np.asarray(nodes, dtype=np.int64)
+
+
+def _stances_of_clip(
+    db: MotionDatabase, c: int, idx: np.ndarray, times_s: np.ndarray, joints: StanceJoints
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`standing_poses` of clip ``c`` whose usable nodes are ``idx`` (at ``times_s``):
+    (clip time [s], node) of each pose that stands."""
+    cand_t = np.concatenate([[0.0], times_s])
+    cand_n = np.concatenate([[idx[0]], idx])
+    sample = db.clips[c].motion.sample(cand_t)
+    pts = sample.global_transforms()[1]  # (k, J, 3)
+    # the ankles' floor: the lowest they go over the candidates (a sample of the clip;
+    # the whole clip's transforms would double the picker's start-up)
+    floor = float(np.percentile(pts[:, list(joints.ankles), _UP], 2))
+    ok = stands(pts, joints, floor, feet_low_m=joints.feet_low_m(sample))
+    return cand_t[ok], cand_n[ok].astype(np.int64)
+
+
+STANCES_VERSION = 1
+
+
+def library_standing_poses(
+    db: MotionDatabase,
+    graph: MotionGraph,
+    usable_nodes: np.ndarray,
+    joints: StanceJoints | None,
+    *,
+    cache_dir: str | Path | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`standing_poses`, kept in the library's cache beside its motion graph.
+
+    They do not depend on the music, and judging them takes a forward kinematics pass over
+    every clip (7 s for a library of 1,400 clips; 0.1 s for the 14 salsa takes).
+    """
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    h = hashlib.sha256(f"stances v{STANCES_VERSION}\n".encode())
+    h.update(json.dumps([c.key for c in db.clips]).encode())
+    h.update(np.packbits(np.asarray(usable_nodes, dtype=bool)).tobytes())
+    if joints is not None:
+        toes = None if joints.body is None else sorted(joints.body.joints.items())
+        h.update(repr((joints.ankles, joints.wrists, joints.chest, toes)).encode())
+
+    def compute() -> dict[str, np.ndarray]:
+        clips, times, nodes = standing_poses(db, graph, usable_nodes, joints)
+        return {"clips": clips, "times_s": times, "nodes": nodes}
+
+    z = cached_arrays(cache / f"stances-{h.hexdigest()[:40]}.npz", compute, what="stance cache")
+    return z["clips"], z["times_s"], z["nodes"]
 
 
 def breathe(

@@ -139,6 +139,6 @@ def random_dance(
         fps=fps,
         duration_s=music.duration_s,
         snap=False,
-        ending=closing(music, db, graph, chosen, slots),
+        ending=closing(music, db, graph, chosen, slots, cache_dir=cache_dir),
     )
     return Dance(motion, slots, chosen, seams, float("nan"), (np.nan, np.nan))

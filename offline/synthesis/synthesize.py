@@ -50,16 +50,18 @@ from offline.progress import Stages
 from offline.synthesis import graph as graph_mod
 from offline.synthesis.candidates import (
     HALF_TIME_WEIGHT,
+    INDEX_MIN_CLIPS,
     TOLERANCE_S,
     Candidate,
     Slot,
     find_candidates,
     make_slots,
     pinned_candidates,
+    rhythm_index,
     rhythm_scores,
     span_intensity,
 )
-from offline.synthesis.ending import StanceJoints, close_dance, standing_poses
+from offline.synthesis.ending import StanceJoints, close_dance, library_standing_poses
 from offline.synthesis.facing import SPIN_MATCH_DEG_S, face_front, heading_rates_deg_s
 from offline.synthesis.intensity_match import MatchResult, best_sequence
 from offline.synthesis.transitions import join_pieces
@@ -219,9 +221,8 @@ def _edges(
         ends = [(c.clip, c.start_s + c.stretch * slots[j].duration_s) for c in a_list]
         a_nodes = np.array([graph.nearest_node(cl, t) for cl, t in ends])
         b_nodes = np.array([graph.nearest_node(c.clip, c.start_s) for c in b_list])
-        ok = (graph.pose[np.ix_(a_nodes, b_nodes)] >= pose_min) & (
-            graph.move[np.ix_(a_nodes, b_nodes)] >= move_min
-        )
+        pose, move = graph.pairs(a_nodes, b_nodes)
+        ok = (pose >= pose_min) & (move >= move_min)
         if spin:  # no seam cuts out of a spin or into one
             rate_a = np.array([rate(cl, t) for cl, t in ends])
             rate_b = np.array([rate(c.clip, c.start_s) for c in b_list])
@@ -510,12 +511,14 @@ def closing(
     graph: graph_mod.MotionGraph,
     chosen: Sequence[Candidate],
     slots: Sequence[Slot],
+    *,
+    cache_dir: str | None = None,
 ) -> Ending | None:
     """How the dance ends: the standing pose most like the one danced on the last beat.
 
-    The library's standing poses (:func:`offline.synthesis.ending.standing_poses`) ranked
-    by posture similarity (Eq. 23) to the key-pose nearest the clip time the last beat
-    falls on. None when the music has no beat.
+    The library's standing poses (:func:`offline.synthesis.ending.standing_poses`, from
+    the cache at ``cache_dir``) ranked by posture similarity (Eq. 23) to the key-pose
+    nearest the clip time the last beat falls on. None when the music has no beat.
     """
     if music.beats_s.size == 0:
         return None
@@ -526,14 +529,13 @@ def closing(
     tau = time_map(cand, slot, clip.features.keyposes_s, np.array([last]))
     node = graph.nearest_node(cand.clip, float(np.clip(tau[0], 0.0, clip.duration_s)))
     skeleton = clip.motion.skeleton
-    usable = np.array(
-        [db.clips[c].motion.skeleton.names == skeleton.names for c in graph.node_clip]
-    )
+    same_rig = np.array([c.motion.skeleton.names == skeleton.names for c in db.clips])
+    usable = same_rig[graph.node_clip]
     joints = StanceJoints.of(skeleton)
-    clips, times, nodes = standing_poses(db, graph, usable, joints)
+    clips, times, nodes = library_standing_poses(db, graph, usable, joints, cache_dir=cache_dir)
     if clips.size == 0:
         return None
-    best = int(np.argmax(graph.pose[node, nodes]))
+    best = int(np.argmax(graph.pairs(np.array([node]), nodes)[0][0]))
     stance = db.clips[int(clips[best])].motion.sample(np.array([float(times[best])]))
     beats = music.beats_s
     period = float(np.median(np.diff(beats))) if beats.size > 1 else 60.0 / music.tempo_bpm
@@ -616,11 +618,19 @@ def synthesize(
             rest = rest[len(pinned_here) :]
     if progress is not None:
         progress.start("candidates")
+    # a big library is searched among the clips its rhythm index ranks best for each slot
+    index = rhythm_index(db, cache_dir=cache_dir) if len(same_rate) > INDEX_MIN_CLIPS else None
+    same_rate_moves = [move_name(db.clips[c].name) for c in same_rate]
     for slot in slots:
         if progress is not None:
             progress.within(slot.index / len(slots))
         if not cands[slot.index]:
-            cands[slot.index] = find_candidates(slot, db.clips, allowed=same_rate)
+            pool = (
+                same_rate
+                if index is None
+                else index.rank(slot, same_rate, INDEX_MIN_CLIPS, moves=same_rate_moves)
+            )
+            cands[slot.index] = find_candidates(slot, db.clips, allowed=pool)
             if not cands[slot.index]:
                 raise DanceError(
                     f"no clip of {str(db.folder)!r} is long enough for the music at "
@@ -691,7 +701,7 @@ def synthesize(
         fps=fps,
         duration_s=music.duration_s,
         blend_s=blend_s,
-        ending=closing(music, db, graph, chosen, slots),
+        ending=closing(music, db, graph, chosen, slots, cache_dir=cache_dir),
     )
     motion = face_front(motion)  # towards the audience (offline.synthesis.facing)
     motion = lift_above_floor(motion)  # no foot under the floor (clips stand at 0)

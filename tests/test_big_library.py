@@ -1,0 +1,113 @@
+"""Libraries too big to search whole: the motion graph per pair, the rhythm index (issue 15)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import offline.synthesis.synthesize as synth_mod
+from offline.errors import DanceError
+from offline.motion.database import MotionDatabase, move_name
+from offline.music import analyze_signal
+from offline.signals import drum_pattern, phrase_piece
+from offline.synthesis.candidates import (
+    INDEX_PERIODS_S,
+    MAX_SLOT_BEATS,
+    MIN_MOVES,
+    RhythmIndex,
+    make_slots,
+    rhythm_index,
+    rhythm_scores,
+)
+from offline.synthesis.graph import build_graph
+from realtime_dance.picker import Picker
+from tests.cli_helpers import ROOT
+
+MOTIONS = ROOT / "assets" / "motions"
+SR = 22050
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def library(cache: Path) -> MotionDatabase:
+    return MotionDatabase.build(MOTIONS, cache_dir=cache, progress=False)
+
+
+@pytest.fixture(scope="module")
+def music():  # type: ignore[no-untyped-def]
+    """24 s at 112 BPM: drums under A B A chords."""
+    rng = np.random.default_rng(5)
+    chords, _, _, _ = phrase_piece("ABA", bpm=112.0, sr=SR, rng=rng, drums=False)
+    drums, _ = drum_pattern(112.0, chords.size / SR, sr=SR, style="rock", rng=rng)
+    song = (0.5 * chords + 0.5 * drums[: chords.size]).astype(np.float32)
+    return analyze_signal(song, sr=SR, source="song")
+
+
+def test_a_graph_computed_per_pair_gives_the_all_pairs_values(library, cache) -> None:  # type: ignore[no-untyped-def]
+    dense = build_graph(library, cache_dir=cache)
+    lazy = build_graph(library, cache_dir=cache, dense_max_nodes=0)
+    assert dense.is_dense and not lazy.is_dense
+    np.testing.assert_array_equal(lazy.node_clip, dense.node_clip)
+    rng = np.random.default_rng(0)
+    a = rng.choice(dense.node_clip.size, 40, replace=False)
+    b = rng.choice(dense.node_clip.size, 30, replace=False)
+    for got, want in zip(
+        lazy.pairs(a, b), (dense.pose[np.ix_(a, b)], dense.move[np.ix_(a, b)]), strict=True
+    ):
+        assert got.shape == (40, 30) and got.dtype == np.float32
+        np.testing.assert_allclose(got, want, atol=2e-6)
+    for node in a[:10]:
+        clip, t = int(dense.node_clip[node]), float(dense.node_time_s[node])
+        assert lazy.nearest_node(clip, t + 0.01) == node
+    # live dancing needs every pair: a clear error, not 25 GB of arrays
+    with pytest.raises(DanceError, match=r"key-poses.*smaller --motions"):
+        Picker(library, lazy)
+
+
+def test_the_rhythm_index_is_eq22_on_a_steady_beat(library) -> None:  # type: ignore[no-untyped-def]
+    clips = library.clips[::9]
+    index = RhythmIndex.of_clips(clips)
+    assert index.best.shape == (len(clips), INDEX_PERIODS_S.size, MAX_SLOT_BEATS)
+    checked = 0
+    for c, clip in enumerate(clips):
+        keys = clip.features.keyposes_s
+        for p in (30, 110, 170):
+            period = float(index.periods_s[p])
+            for n in (2, 4, 8):
+                ok = keys + n * period <= clip.duration_s + 1e-9
+                beats = period * np.arange(n)
+                want = rhythm_scores(keys[ok], 1.0, beats, keys, n * period).max(initial=0.0)
+                assert index.best[c, p, n - 1] == pytest.approx(want, abs=1e-6)
+                checked += want > 0.5
+    assert checked >= 10  # the comparison covered clips that do fit those beats
+
+
+def test_a_library_above_the_limit_is_searched_among_its_best_ranked_clips(  # type: ignore[no-untyped-def]
+    library, music, cache, monkeypatch
+) -> None:
+    whole = synth_mod.synthesize(music, library, cache_dir=str(cache))
+    assert not list(cache.glob("rhythm-*.npz"))  # 68 clips: searched whole, no index
+    keep = 12
+    monkeypatch.setattr(synth_mod, "INDEX_MIN_CLIPS", keep)
+    ranked = synth_mod.synthesize(music, library, cache_dir=str(cache))
+    assert len(list(cache.glob("rhythm-*.npz"))) == 1
+    index = rhythm_index(library, cache_dir=cache)  # read back from the cache
+    np.testing.assert_array_equal(index.best, RhythmIndex.of_clips(library.clips).best)
+    slots = make_slots(music)
+    moves = [move_name(c.name) for c in library.clips]
+    pools = [index.rank(s, list(range(len(library.clips))), keep, moves=moves) for s in slots]
+    assert all(len(p) == keep for p in pools)
+    assert all(c.clip in pool for c, pool in zip(ranked.chosen, pools, strict=True))
+    # the tempo variants of one move do not fill the list: the search offers MIN_MOVES moves
+    assert all(len({moves[c] for c in p}) >= MIN_MOVES for p in pools)
+    # a fifth of the library gives a dance as well timed as the whole one
+    got = np.mean([c.score for c in ranked.chosen])
+    want = np.mean([c.score for c in whole.chosen])
+    assert got >= want - 0.03, (got, want)
+    assert ranked.coefficient >= whole.coefficient - 0.03
