@@ -21,6 +21,7 @@ from offline.synthesis.candidates import (
     rhythm_index,
     rhythm_scores,
 )
+from offline.synthesis.ending import StanceJoints, library_standing_poses, standing_poses
 from offline.synthesis.graph import build_graph
 from realtime_dance.picker import Picker
 from tests.cli_helpers import ROOT
@@ -111,3 +112,23 @@ def test_a_library_above_the_limit_is_searched_among_its_best_ranked_clips(  # t
     want = np.mean([c.score for c in whole.chosen])
     assert got >= want - 0.03, (got, want)
     assert ranked.coefficient >= whole.coefficient - 0.03
+
+
+def test_the_standing_poses_come_back_from_the_cache_as_judged(library, cache, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    graph = build_graph(library, cache_dir=cache)
+    skeleton = library.clips[0].motion.skeleton
+    usable = np.array([c.motion.skeleton.names == skeleton.names for c in library.clips])
+    usable = usable[graph.node_clip]
+    joints = StanceJoints.of(skeleton)
+    want = standing_poses(library, graph, usable, joints)
+    first = library_standing_poses(library, graph, usable, joints, cache_dir=tmp_path)
+    again = library_standing_poses(library, graph, usable, joints, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("stances-*.npz"))) == 1
+    for a, b, c in zip(want, first, again, strict=True):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
+    # fewer usable nodes are another question, with another answer
+    fewer = usable & (graph.node_clip % 2 == 0)
+    other = library_standing_poses(library, graph, fewer, joints, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("stances-*.npz"))) == 2
+    assert set(other[0].tolist()) <= set(range(0, len(library.clips), 2))
