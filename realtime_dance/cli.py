@@ -91,7 +91,7 @@ def _wrote(path: str) -> None:
         print(f"wrote {path}")
 
 
-def _build_db(folder: str, cache: str | None, workers: int | None = None) -> MotionDatabase:
+def _build_db(folder: str, cache: str | None, workers: int | str | None = None) -> MotionDatabase:
     from offline.motion.database import MotionDatabase
 
     return MotionDatabase.build(folder, cache_dir=cache, workers=workers)
@@ -114,11 +114,19 @@ def _no_clips(folder: object) -> DanceError:
     return MotionError(f"no usable motion clip in {str(folder)!r} (see the skipped files above)")
 
 
-def _workers(text: str) -> int:
+def _workers(text: str) -> int | str:
+    from offline.motion.database import DASK_SCHEMES
+
+    if text.startswith(DASK_SCHEMES):
+        if not text.split("://", 1)[1]:
+            raise argparse.ArgumentTypeError(f"{text!r}: give the scheduler as dask://HOST:PORT")
+        return text
     try:
         n = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of processes") from None
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is neither a number of processes nor a Dask scheduler (dask://HOST:PORT)"
+        ) from None
     if n < 1:
         raise argparse.ArgumentTypeError(f"{n} processes: give 1 or more")
     return n
@@ -129,7 +137,9 @@ def _add_workers_option(p: argparse.ArgumentParser) -> None:
         "--workers",
         type=_workers,
         metavar="N",
-        help="processes that analyse the clips not yet in the cache (default: every core)",
+        help="processes that analyse the clips not yet in the cache (default: every core), "
+        "or a Dask scheduler, dask://HOST:PORT, whose workers analyse them (pip install "
+        "'realtime-dance[cluster]')",
     )
 
 

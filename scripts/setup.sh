@@ -51,5 +51,5 @@ if [[ ! -x .venv/bin/python ]]; then
   "$PYTHON" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -e '.[test]'
+.venv/bin/python -m pip install --quiet -e '.[test,cluster]'
 echo "setup: done; the command is .venv/bin/dance (try: .venv/bin/dance --help)"

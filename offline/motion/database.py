@@ -125,7 +125,7 @@ class MotionDatabase:
         params: FeatureParams | None = None,
         cache_dir: str | os.PathLike[str] | None = None,
         progress: bool | None = None,
-        workers: int | None = None,
+        workers: int | str | None = None,
     ) -> MotionDatabase:
         """Analyse every clip under ``folder`` (recursively), using the cache where it can.
 
@@ -145,14 +145,19 @@ class MotionDatabase:
             cache only costs speed.
         progress : bool or None
             Show a progress bar; ``None``: only on a terminal.
-        workers : int >= 1 or None
+        workers : int >= 1, str or None
             Processes for the clips not in the cache; ``None``: ``os.cpu_count()``. One
-            clip to analyse, or ``workers=1``, runs here without a pool.
+            clip to analyse, or ``workers=1``, runs here without a pool. A Dask scheduler's
+            address, ``dask://HOST:PORT``, sends the clips to its workers instead
+            (:func:`_analyse_on_dask`; needs ``distributed``, the ``cluster`` extra).
 
         Raises
         ------
         MotionError
             ``folder`` is missing, not a folder, or holds no motion file at all.
+        ParameterError
+            ``workers`` is neither a count >= 1 nor a Dask scheduler, or the scheduler
+            cannot be reached or has no workers (:func:`_analyse_on_dask`).
         """
         t0 = time.perf_counter()
         root = Path(folder)
@@ -170,7 +175,13 @@ class MotionDatabase:
         db = cls(folder=root, skipped=skipped)
         from tqdm import tqdm
 
-        if workers is not None and workers < 1:
+        if isinstance(workers, str):
+            if not workers.startswith(DASK_SCHEMES):
+                raise ParameterError(
+                    f"workers={workers!r}: give a number of processes or a Dask scheduler "
+                    "(dask://HOST:PORT)"
+                )
+        elif workers is not None and workers < 1:
             raise ParameterError(f"workers={workers} must be at least 1")
         # what the cache holds is loaded here; the rest is analysed, in a pool if it pays
         results: list[ClipAnalysis | str | None] = [None] * len(jobs)
@@ -191,7 +202,9 @@ class MotionDatabase:
                     pass
             todo.append(i)
             entries[i] = entry
-        n_workers = min(len(todo), workers or os.cpu_count() or 1)
+        n_workers = min(
+            len(todo), 1 if isinstance(workers, str) else workers or os.cpu_count() or 1
+        )
         bar = tqdm(
             total=len(todo),
             desc="analysing motions",
@@ -199,7 +212,14 @@ class MotionDatabase:
             disable=_no_bar(progress, len(todo)),
         )
         with bar:
-            if n_workers <= 1:
+            if isinstance(workers, str) and todo:
+                _analyse_on_dask(
+                    [(i, (*jobs[i], params, entries[i])) for i in todo],
+                    results,
+                    workers,
+                    bar.update,
+                )
+            elif n_workers <= 1:
                 for i in todo:
                     results[i] = _analyse_job((*jobs[i], params, entries[i]))
                     bar.update(1)
@@ -462,6 +482,16 @@ def _analyse_job(job: tuple[str, Path, Path | None, FeatureParams, Path]) -> Cli
     """One clip read, cleaned, analysed and saved to its cache ``entry`` (in a worker
     process, or here): the analysis, or why the clip is skipped."""
     rel, path, asf, params, entry = job
+    clip = _analyse(rel, path, asf, params, entry.stem)
+    if isinstance(clip, ClipAnalysis):
+        _save_entry(entry, clip)
+    return clip
+
+
+def _analyse(
+    rel: str, path: Path, asf: Path | None, params: FeatureParams, key: str
+) -> ClipAnalysis | str:
+    """One clip read, cleaned and analysed: the analysis, or why the clip is skipped."""
     try:
         motion = read_clip(path, asf)
         motion = Motion(
@@ -474,13 +504,101 @@ def _analyse_job(job: tuple[str, Path, Path | None, FeatureParams, Path]) -> Cli
         )
         motion, cleanup = clean_clip(motion)
         body, feats = analyse_motion(motion, params)
-        clip = ClipAnalysis(rel, motion, body, feats, entry.stem, cleanup, _skating(motion))
-        _save_entry(entry, clip)
-        return clip
+        return ClipAnalysis(rel, motion, body, feats, key, cleanup, _skating(motion))
     except DanceError as e:
         return str(e)
     except Exception as e:  # a bug in one file's analysis must not stop the library
         return f"internal error: {type(e).__name__}: {e}"
+
+
+DASK_SCHEMES = ("dask://", "tcp://")
+"""``--workers`` values that name a Dask scheduler (``dask://`` is read as ``tcp://``)."""
+
+
+def _analyse_sent(
+    rel: str,
+    files: list[tuple[str, bytes]],
+    params: FeatureParams,
+    key: str,
+) -> ClipAnalysis | str:
+    """:func:`_analyse` on a Dask worker, from the bytes of the clip's file (and its ASF)
+    written to a temporary folder there: a worker need not see this machine's folders."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="dance-clip-") as tmp:
+        paths = []
+        for name, data in files:
+            paths.append(Path(tmp) / name)
+            paths[-1].write_bytes(data)
+        return _analyse(rel, paths[0], paths[1] if len(paths) > 1 else None, params, key)
+
+
+def _analyse_on_dask(
+    jobs: list[tuple[int, tuple[str, Path, Path | None, FeatureParams, Path]]],
+    results: list[ClipAnalysis | str | None],
+    address: str,
+    done: Callable[[int], object],
+) -> None:
+    """Run ``jobs`` on the workers of the Dask cluster whose scheduler is at ``address``.
+
+    Each job carries its files' bytes; the analysis comes back here, and its cache entry is
+    written here, so that the cache stays the single source whatever the cluster. At most
+    two jobs per worker thread are in flight (a 100x library's files are 3 GB). A job whose
+    worker dies is a skipped clip with the reason.
+
+    Raises
+    ------
+    ParameterError
+        ``distributed`` is not installed, the scheduler cannot be reached, or it has no
+        workers.
+    """
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ParameterError(
+            f"--workers {address}: the Dask backend needs the 'distributed' package "
+            "(pip install 'realtime-dance[cluster]')"
+        ) from None
+    url = "tcp://" + address.removeprefix("dask://").removeprefix("tcp://")
+    try:
+        client = Client(url, timeout=10, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise ParameterError(
+            f"cannot reach the Dask scheduler at {address} ({e}); start one (`dask scheduler`, "
+            f"then `dask worker {url}` on each machine) or give --workers a number of processes"
+        ) from None
+    with client:
+        threads = sum(client.nthreads().values())
+        if threads == 0:
+            raise ParameterError(
+                f"the Dask scheduler at {address} has no workers; start some "
+                f"(`dask worker {url}`) or give --workers a number of processes"
+            )
+        queue = collections.deque(jobs)
+        inflight: dict[object, tuple[int, Path]] = {}
+        finished = as_completed(loop=client.loop)
+
+        def submit() -> None:
+            i, (rel, path, asf, params, entry) = queue.popleft()
+            files = [(p.name, p.read_bytes()) for p in (path, asf) if p is not None]
+            fut = client.submit(_analyse_sent, rel, files, params, entry.stem, pure=False)
+            inflight[fut] = (i, entry)
+            finished.add(fut)
+
+        while queue and len(inflight) < 2 * threads:
+            submit()
+        for fut in finished:
+            i, entry = inflight.pop(fut)
+            try:
+                res = fut.result()
+            except Exception as e:  # the worker died (a KilledWorker) or was lost
+                res = f"the Dask worker analysing it failed: {type(e).__name__}: {e}"
+            if isinstance(res, ClipAnalysis):
+                _save_entry(entry, res)
+            results[i] = res
+            done(1)
+            if queue:
+                submit()
 
 
 def _skating(motion: Motion) -> float:
