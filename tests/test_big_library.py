@@ -11,7 +11,6 @@ import offline.synthesis.synthesize as synth_mod
 from offline.errors import DanceError
 from offline.motion.database import MotionDatabase, move_name
 from offline.music import analyze_signal
-from offline.signals import drum_pattern, phrase_piece
 from offline.synthesis.candidates import (
     INDEX_PERIODS_S,
     MAX_SLOT_BEATS,
@@ -25,6 +24,7 @@ from offline.synthesis.ending import StanceJoints, library_standing_poses, stand
 from offline.synthesis.graph import build_graph
 from realtime_dance.picker import Picker
 from tests.cli_helpers import ROOT
+from tests.music_helpers import drums_under_chords
 
 MOTIONS = ROOT / "assets" / "motions"
 SR = 22050
@@ -43,11 +43,7 @@ def library(cache: Path) -> MotionDatabase:
 @pytest.fixture(scope="module")
 def music():  # type: ignore[no-untyped-def]
     """24 s at 112 BPM: drums under A B A chords."""
-    rng = np.random.default_rng(5)
-    chords, _, _, _ = phrase_piece("ABA", bpm=112.0, sr=SR, rng=rng, drums=False)
-    drums, _ = drum_pattern(112.0, chords.size / SR, sr=SR, style="rock", rng=rng)
-    song = (0.5 * chords + 0.5 * drums[: chords.size]).astype(np.float32)
-    return analyze_signal(song, sr=SR, source="song")
+    return analyze_signal(drums_under_chords("ABA", 112.0, seed=5, sr=SR), sr=SR, source="song")
 
 
 def test_a_graph_computed_per_pair_gives_the_all_pairs_values(library, cache) -> None:  # type: ignore[no-untyped-def]

@@ -15,10 +15,11 @@ from offline.errors import DanceError
 from offline.motion.bvh import read_bvh
 from offline.motion.database import MotionDatabase, move_name
 from offline.music import analyze_signal
-from offline.signals import drum_pattern, phrase_piece
+from offline.signals import phrase_piece
 from offline.synthesis.candidates import make_slots
 from offline.synthesis.synthesize import Pin, parse_pin, synthesize
 from tests.cli_helpers import ROOT, run_dance
+from tests.music_helpers import drums_under_chords
 
 MOTIONS = ROOT / "assets" / "motions"
 SALSA = ROOT.parent / "shared" / "data" / "motion" / "cmu_salsa"
@@ -28,10 +29,7 @@ SR = 22050
 @pytest.fixture(scope="module")
 def song() -> np.ndarray:
     """24 s at 120 BPM: drums under A B A chords."""
-    rng = np.random.default_rng(3)
-    chords, _, _, _ = phrase_piece("ABA", bpm=120.0, sr=SR, rng=rng, drums=False)
-    drums, _ = drum_pattern(120.0, chords.size / SR, sr=SR, style="rock", rng=rng)
-    return (0.5 * chords + 0.5 * drums[: chords.size]).astype(np.float32)
+    return drums_under_chords("ABA", 120.0, seed=3, sr=SR)
 
 
 @pytest.fixture(scope="module")
@@ -394,10 +392,7 @@ def _runs_and_windows(dance, library) -> tuple[float, int]:  # type: ignore[no-u
 @pytest.fixture(scope="module")
 def long_music():  # type: ignore[no-untyped-def]
     """100 s of one steady groove: Eq. 25 alone would dance it with a clip or two."""
-    rng = np.random.default_rng(11)
-    chords, _, _, _ = phrase_piece("ABABAB", bpm=112.0, sr=SR, rng=rng, drums=False)
-    drums, _ = drum_pattern(112.0, chords.size / SR, sr=SR, style="rock", rng=rng)
-    y = (0.5 * chords + 0.5 * drums[: chords.size]).astype(np.float32)
+    y = drums_under_chords("ABABAB", 112.0, seed=11, sr=SR)
     return analyze_signal(np.tile(y, 2), sr=SR, source="long")
 
 
