@@ -187,7 +187,7 @@ def cmd_db_info(args: argparse.Namespace) -> int:
         f"{len(db.clips)} clips, {db.total_duration_s:.1f} s; key-poses {min(rates):.2f}-"
         f"{max(rates):.2f} per second; intensity "
         + (f"{min(fis):.2f}-{max(fis):.2f}" if fis else "-")
-        + f"; frame rates {', '.join(sorted({f'{c.motion.fps:g}' for c in db.clips}))} fps"
+        + f"; frame rates {', '.join(sorted({f'{c.fps:g}' for c in db.clips}))} fps"
     )
     if db.skipped:
         print(f"{len(db.skipped)} file(s) skipped:")

@@ -522,7 +522,7 @@ class Picker:
                 self._rest_heading = rest_heading_rad(first)
             except (DanceError, KeyError):  # no hips to tell the front by: not steered
                 self._body = None
-        usable = np.array([c.motion.skeleton.names == first.names for c in db.clips])
+        usable = np.array([c.skeleton.names == first.names for c in db.clips])
         nc = graph.node_clip
         n = nc.size
         same_next = np.zeros(n, dtype=bool)

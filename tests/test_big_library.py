@@ -128,3 +128,28 @@ def test_the_standing_poses_come_back_from_the_cache_as_judged(library, cache, t
     other = library_standing_poses(library, graph, fewer, joints, cache_dir=tmp_path)
     assert len(list(tmp_path.glob("stances-*.npz"))) == 2
     assert set(other[0].tolist()) <= set(range(0, len(library.clips), 2))
+
+
+def test_a_cached_clip_reads_its_frames_only_when_asked(tmp_path: Path) -> None:
+    folder = tmp_path / "clips"
+    folder.mkdir()
+    for name in ("arm_wave.bvh.gz", "bounce.bvh.gz"):
+        (folder / name).write_bytes((MOTIONS / name).read_bytes())
+    fresh = MotionDatabase.build(folder, cache_dir=tmp_path / "cache", progress=False, workers=1)
+    cached = MotionDatabase.build(folder, cache_dir=tmp_path / "cache", progress=False)
+    assert cached.cached == 2
+    for a, b in zip(fresh.clips, cached.clips, strict=True):
+        assert b._motion is None and b._body is None  # features, skeleton and length only
+        assert (b.fps, b.n_frames, b.duration_s) == (a.fps, a.motion.n_frames, a.duration_s)
+        assert b.skeleton.names == a.motion.skeleton.names
+        np.testing.assert_array_equal(b.features.keyposes, a.features.keyposes)
+        assert b._motion is None  # still: none of that read the frames
+        # (a motion normalises its quaternions when made: the saved ones again, to rounding)
+        np.testing.assert_allclose(b.motion.rotations, a.motion.rotations, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(b.body.links, a.body.links)
+    # an entry removed after the build: a clear error when its frames are wanted
+    late = MotionDatabase.build(folder, cache_dir=tmp_path / "cache", progress=False)
+    assert late.clips[0].entry is not None
+    late.clips[0].entry.unlink()
+    with pytest.raises(DanceError, match=r"cannot be read any more.*build the library again"):
+        late.clips[0].motion  # noqa: B018

@@ -60,13 +60,20 @@ def default_cache_dir() -> Path:
 class ClipAnalysis:
     """One analysed clip of the library.
 
+    A clip read from the cache holds its features, skeleton and length at once, and reads
+    its motion and body frames from its cache entry when they are first asked for: a
+    library of thousands of clips needs the key-poses and intensities of all of them (the
+    candidate search) but the motion of few (the pieces danced).
+
     Attributes
     ----------
     name : str
         Path relative to the library folder, with forward slashes.
     motion : Motion
+        (A property: read from ``entry`` on first use where it was not given.)
     body : BodyFrames
-        The body model per frame (§4.1): origin, axes, 17 link directions.
+        The body model per frame (§4.1): origin, axes, 17 link directions (a property,
+        as ``motion``).
     features : MotionFeatures
         W(f), key-poses, I(f), intensity per key-pose interval (Eq. 3-6).
     key : str
@@ -77,20 +84,76 @@ class ClipAnalysis:
     foot_skating : float in [0, 1]
         :func:`offline.metrics.foot_skating_ratio` of the cleaned clip (0 for a rig without
         recognisable feet), measured once here for the report and the streaming picker.
+    entry : Path or None
+        The cache entry ``motion`` and ``body`` are read from when not given.
     """
 
     name: str
-    motion: Motion
-    body: BodyFrames
+    _motion: Motion | None
+    _body: BodyFrames | None
     features: MotionFeatures
     key: str
     cleanup: Cleanup = field(default_factory=Cleanup)
     foot_skating: float = 0.0
+    entry: Path | None = None
+    _skeleton: Skeleton | None = None
+    _n_frames: int = 0
+
+    def __post_init__(self) -> None:
+        if self._motion is not None:
+            object.__setattr__(self, "_skeleton", self._motion.skeleton)
+            object.__setattr__(self, "_n_frames", self._motion.n_frames)
+        elif self.entry is None or self._skeleton is None:
+            raise ValueError("a clip without its motion needs its cache entry and skeleton")
+
+    @property
+    def motion(self) -> Motion:
+        """The cleaned motion (read from the cache entry on first use)."""
+        if self._motion is None:
+            self._read()
+        assert self._motion is not None
+        return self._motion
+
+    @property
+    def body(self) -> BodyFrames:
+        """The body frames (read from the cache entry on first use)."""
+        if self._body is None:
+            self._read()
+        assert self._body is not None
+        return self._body
+
+    @property
+    def skeleton(self) -> Skeleton:
+        """The clip's skeleton (without reading its motion)."""
+        assert self._skeleton is not None
+        return self._skeleton
+
+    @property
+    def fps(self) -> float:
+        """Frame rate [1/s] (without reading its motion)."""
+        return self.features.fps
+
+    @property
+    def n_frames(self) -> int:
+        """T, the number of frames (without reading its motion)."""
+        return self._n_frames
 
     @property
     def duration_s(self) -> float:
-        """Length of the clip [s]."""
-        return self.motion.duration_s
+        """Length of the clip [s]: ``(T - 1) / fps``, as :attr:`Motion.duration_s`."""
+        return (self._n_frames - 1) / self.fps
+
+    def _read(self) -> None:
+        assert self.entry is not None and self._skeleton is not None
+        try:
+            motion, body = _read_frames(self.entry, self.name, self._skeleton)
+        except Exception as e:  # deleted or damaged since the library was built
+            raise MotionError(
+                f"{self.name}: its analysis in the cache ({self.entry}) cannot be read any "
+                f"more ({type(e).__name__}: {e}); build the library again"
+            ) from None
+        object.__setattr__(self, "_motion", motion)
+        object.__setattr__(self, "_body", body)
 
 
 @dataclass
@@ -650,8 +713,16 @@ def _save_entry(entry: Path, clip: ClipAnalysis) -> None:
         pass
 
 
+_FRAME_ARRAYS = frozenset({"root_positions", "rotations", "origin", "axes", "links", "lengths"})
+
+
 def _load_entry(entry: Path, rel: str, key: str) -> ClipAnalysis:
+    """A clip from its cache entry: its features, skeleton and length now, its motion and
+    body frames when first asked for (:class:`ClipAnalysis`)."""
     with np.load(entry, allow_pickle=False) as z:
+        missing = _FRAME_ARRAYS - set(z.files)
+        if missing:  # an entry that could not give its motion later is made again now
+            raise ValueError(f"cache entry {entry} lacks {sorted(missing)}")
         meta = json.loads(bytes(z["meta"]).decode())
         sk = Skeleton(
             tuple(meta["names"]),
@@ -661,15 +732,7 @@ def _load_entry(entry: Path, rel: str, key: str) -> ClipAnalysis:
             tuple(None if e is None else np.array(e) for e in meta["end_sites"]),
         )
         fps = float(meta["fps"])
-        motion = Motion(
-            sk,
-            fps,
-            z["root_positions"],
-            z["rotations"],
-            z["translations"] if "translations" in z.files else None,
-            name=rel,
-        )
-        body = BodyFrames(z["origin"], z["axes"], z["links"], z["lengths"], fps)
+        n_frames = int(z["root_positions"].shape[0])
         feats = MotionFeatures(
             z["weight_effort"],
             z["keyposes"],
@@ -679,4 +742,31 @@ def _load_entry(entry: Path, rel: str, key: str) -> ClipAnalysis:
             dict(meta["params"]),
         )
         cleanup = Cleanup(int(meta["repaired_frames"]), float(meta["floor_shift_m"]))
-    return ClipAnalysis(rel, motion, body, feats, key, cleanup, float(meta["foot_skating"]))
+    return ClipAnalysis(
+        rel,
+        None,
+        None,
+        feats,
+        key,
+        cleanup,
+        float(meta["foot_skating"]),
+        entry=entry,
+        _skeleton=sk,
+        _n_frames=n_frames,
+    )
+
+
+def _read_frames(entry: Path, rel: str, sk: Skeleton) -> tuple[Motion, BodyFrames]:
+    """The motion and body frames of a cache entry (:func:`_save_entry`)."""
+    with np.load(entry, allow_pickle=False) as z:
+        fps = float(json.loads(bytes(z["meta"]).decode())["fps"])
+        motion = Motion(
+            sk,
+            fps,
+            z["root_positions"],
+            z["rotations"],
+            z["translations"] if "translations" in z.files else None,
+            name=rel,
+        )
+        body = BodyFrames(z["origin"], z["axes"], z["links"], z["lengths"], fps)
+    return motion, body

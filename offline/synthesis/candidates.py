@@ -240,7 +240,7 @@ def span_intensity(clip: ClipAnalysis, start_s: float, stretch: float, span_s: f
     """The :attr:`Candidate.intensity` of ``clip`` from ``start_s`` at ``stretch`` over
     ``span_s`` music seconds [rad / s]."""
     f = clip.features
-    fps = clip.motion.fps
+    fps = clip.fps
     a = int(np.floor(start_s * fps))
     b = int(np.ceil((start_s + stretch * span_s) * fps)) + 1
     values = f.instant_intensity[max(0, a) : min(f.instant_intensity.size, b)]

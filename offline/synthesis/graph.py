@@ -216,7 +216,7 @@ def _node_features(db: MotionDatabase) -> tuple[np.ndarray, np.ndarray, np.ndarr
     clips, times, v, vdot = [], [], [], []
     for c_idx, clip in enumerate(db.clips):
         keys = clip.features.keyposes
-        fps = clip.motion.fps
+        fps = clip.fps
         clips.append(np.full(keys.size, c_idx, dtype=np.int64))
         times.append(keys / fps)
         v.append(clip.body.links[keys])
@@ -262,8 +262,16 @@ def build_graph(
     """
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     if sum(c.features.keyposes.size for c in db.clips) > dense_max_nodes:
-        node_clip, node_time, v, vdot = _node_features(db)
-        return MotionGraph(node_clip, node_time, links=v, link_rates=vdot)
+        # the nodes' link features in the cache too: computing them reads every clip's body
+
+        def features() -> dict[str, np.ndarray]:
+            node_clip, node_time, v, vdot = _node_features(db)
+            return {"node_clip": node_clip, "node_time_s": node_time, "links": v, "rates": vdot}
+
+        z = cached_arrays(cache / f"nodes-{_graph_key(db)}.npz", features, what="graph cache")
+        return MotionGraph(
+            z["node_clip"], z["node_time_s"], links=z["links"], link_rates=z["rates"]
+        )
     entry = cache / f"graph-{_graph_key(db)}.npz"
 
     def compute() -> dict[str, np.ndarray]:

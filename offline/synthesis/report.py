@@ -122,7 +122,7 @@ def random_dance(
     ending after the last beat the same way)."""
     rng = np.random.default_rng(seed)
     fps = library_fps(db)
-    clips = [i for i, c in enumerate(db.clips) if abs(c.motion.fps - fps) < 1e-6]
+    clips = [i for i, c in enumerate(db.clips) if abs(c.fps - fps) < 1e-6]
     slots = make_slots(music)
     chosen = []
     for slot in slots:

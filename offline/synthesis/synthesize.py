@@ -528,8 +528,8 @@ def closing(
     clip = db.clips[cand.clip]
     tau = time_map(cand, slot, clip.features.keyposes_s, np.array([last]))
     node = graph.nearest_node(cand.clip, float(np.clip(tau[0], 0.0, clip.duration_s)))
-    skeleton = clip.motion.skeleton
-    same_rig = np.array([c.motion.skeleton.names == skeleton.names for c in db.clips])
+    skeleton = clip.skeleton
+    same_rig = np.array([c.skeleton.names == skeleton.names for c in db.clips])
     usable = same_rig[graph.node_clip]
     joints = StanceJoints.of(skeleton)
     clips, times, nodes = library_standing_poses(db, graph, usable, joints, cache_dir=cache_dir)
@@ -544,7 +544,7 @@ def closing(
 
 def library_fps(db: MotionDatabase) -> float:
     """The frame rate most of the library's clips have (the dance is made at it)."""
-    return Counter(round(c.motion.fps, 6) for c in db.clips).most_common(1)[0][0]
+    return Counter(round(c.fps, 6) for c in db.clips).most_common(1)[0][0]
 
 
 def synthesize(
@@ -592,7 +592,7 @@ def synthesize(
         raise DanceError(f"repeat={repeat!r}: choose one of {', '.join(REPEAT_MODES)}")
     pinned = _resolve_pins(pins, music, db)
     fps = library_fps(db)
-    same_rate = [i for i, c in enumerate(db.clips) if abs(c.motion.fps - fps) < 1e-6]
+    same_rate = [i for i, c in enumerate(db.clips) if abs(c.fps - fps) < 1e-6]
     slots = make_slots(music)
     t = time.perf_counter()
     cands: list[list[Candidate]] = [[] for _ in slots]
