@@ -453,6 +453,7 @@ def scaling(salsa: Path, music: MusicAnalysis, libraries: Path, repeat: int) -> 
             t_whole = time.perf_counter() - t_whole
         finally:
             synth_mod.INDEX_MIN_CLIPS = limit
+        wall, peak_mb = _command(str(Path(music.source).resolve()), lib, libraries / "cache")
         n_nodes = sum(c.features.keyposes.size for c in dbx.clips)
         rows.append(
             [
@@ -469,6 +470,8 @@ def scaling(salsa: Path, music: MusicAnalysis, libraries: Path, repeat: int) -> 
                 f"{np.mean([c.score for c in whole.chosen]):.3f}",
                 f"{d.coefficient:.3f} / {whole.coefficient:.3f}",
                 f"{d.relaxed[0]:g}, {d.relaxed[1]:g}",
+                fmt(wall, ".1f"),
+                f"{peak_mb:.0f}",
             ]
         )
     print("synthesis time against library size (library analysed and cached), median of", repeat)
@@ -487,6 +490,8 @@ def scaling(salsa: Path, music: MusicAnalysis, libraries: Path, repeat: int) -> 
                 "rhythm (index / whole)",
                 "Eq. 25 (index / whole)",
                 "edges at",
+                "command s",
+                "peak MB",
             ],
             rows,
         )
@@ -495,8 +500,28 @@ def scaling(salsa: Path, music: MusicAnalysis, libraries: Path, repeat: int) -> 
         "check: 100x <= 10x the 1x synth time. load: reading the analysed library from the cache\n"
         "(before synthesis, not in synth s). whole: every clip searched for every slot, one run.\n"
         "rhythm: mean Eq. 22 score of the chosen pieces; edges at: the connectivity thresholds\n"
-        "(pose, move) the intensity matching ended at (-1, 0: any seam).\n"
+        "(pose, move) the intensity matching ended at (-1, 0: any seam). command: `dance synth`\n"
+        "of the song with the library, warm cache, wall from start to exit (library loading\n"
+        "included), one run; peak MB: its largest resident memory.\n"
     )
+
+
+def _command(song: str, motions: Path, cache: Path) -> tuple[float, float]:
+    """Wall time [s] and peak resident memory [MB] of one ``dance synth`` of ``song``."""
+    root = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "realtime_dance", "synth", song, "-o", f"{tmp}/d.bvh"]
+        cmd += ["--motions", str(motions), "--cache", str(cache)]
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        assert proc.stderr is not None
+        err = proc.stderr.read()
+        _, status, usage = os.wait4(proc.pid, 0)  # this child's own peak memory
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise RuntimeError(f"{' '.join(cmd)} failed: {err.decode()[-500:]}")
+    return wall, usage.ru_maxrss / 1024.0
 
 
 def main() -> int:
