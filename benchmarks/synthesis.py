@@ -506,22 +506,34 @@ def scaling(salsa: Path, music: MusicAnalysis, libraries: Path, repeat: int) -> 
     )
 
 
+_TIMED = """
+import os, subprocess, sys, time
+t0 = time.perf_counter()
+p = subprocess.Popen(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+err = p.stderr.read()
+_, status, usage = os.wait4(p.pid, 0)
+sys.stderr.buffer.write(err[-500:])
+print(time.perf_counter() - t0, usage.ru_maxrss, os.waitstatus_to_exitcode(status))
+"""
+"""Runs a command and prints its wall time [s], peak memory [kB] and exit code. The command
+is started from this small process: a child's peak memory counts what it had before its
+exec, and a child forked from the benchmark (5 GB with a 100x library loaded) would read
+as big as the benchmark."""
+
+
 def _command(song: str, motions: Path, cache: Path) -> tuple[float, float]:
     """Wall time [s] and peak resident memory [MB] of one ``dance synth`` of ``song``."""
     root = Path(__file__).resolve().parent.parent
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "realtime_dance", "synth", song, "-o", f"{tmp}/d.bvh"]
         cmd += ["--motions", str(motions), "--cache", str(cache)]
-        t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        assert proc.stderr is not None
-        err = proc.stderr.read()
-        _, status, usage = os.wait4(proc.pid, 0)  # this child's own peak memory
-        wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode:
-        raise RuntimeError(f"{' '.join(cmd)} failed: {err.decode()[-500:]}")
-    return wall, usage.ru_maxrss / 1024.0
+        r = subprocess.run(
+            [sys.executable, "-c", _TIMED, *cmd], cwd=root, capture_output=True, text=True
+        )
+    wall, peak_kb, code = r.stdout.split()
+    if int(code):
+        raise RuntimeError(f"{' '.join(cmd)} failed: {r.stderr}")
+    return float(wall), float(peak_kb) / 1024.0
 
 
 def main() -> int:
