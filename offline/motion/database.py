@@ -491,10 +491,12 @@ def _analyse_in_pool(
 ) -> None:
     """Run ``jobs`` on this process and ``helpers`` worker processes at once.
 
-    This process takes jobs from the end of the list while the workers start (a spawned
-    worker spends about a second importing numpy, scipy and ``offline`` before its first
-    clip) and take jobs from the front; each worker has at most two waiting. Results go
-    into ``results[i]``; ``done(1)`` is called per finished job. Workers are spawned, not
+    The jobs are ordered biggest file first. This process takes them from the end while
+    the workers start (a spawned worker spends 0.2-0.3 s importing numpy and ``offline``
+    before its first clip) and take them from the front; each worker has at most two
+    waiting, one near the end, so that the last jobs are short and nobody holds one that an
+    idle process could run. Results go into ``results[i]``; ``done(1)`` is called per
+    finished job. Workers are spawned, not
     forked: the caller may hold a window, an audio stream, threads. If no worker can start
     (a main module that spawn cannot import, no processes allowed), this process does it
     all.
@@ -503,7 +505,9 @@ def _analyse_in_pool(
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    queue = collections.deque(jobs)
+    # the biggest files first: the workers take from the front, this process from the back,
+    # and the last jobs, whoever runs them, are the shortest
+    queue = collections.deque(sorted(jobs, key=lambda j: -_file_size(j[1][1])))
     inflight: dict[Future[ClipAnalysis | str], int] = {}
     by_index = dict(jobs)
 
@@ -515,7 +519,11 @@ def _analyse_in_pool(
     try:
         with ProcessPoolExecutor(helpers, mp_context=multiprocessing.get_context("spawn")) as pool:
             while queue or inflight:
-                while queue and len(inflight) < 2 * helpers:
+                # two jobs a worker while there are plenty, so that none waits for this
+                # process to hand out the next; one near the end, so that none is left
+                # holding a job that this process, idle, could have run
+                room = 2 * helpers if len(queue) > 2 * helpers else helpers
+                while queue and len(inflight) < room:
                     i, job = queue.popleft()
                     inflight[pool.submit(_analyse_job, job)] = i
                 if queue:
@@ -531,6 +539,13 @@ def _analyse_in_pool(
             if results[i] is None:
                 results[i] = _analyse_job(job)
                 done(1)
+
+
+def _file_size(path: Path) -> int:
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0
 
 
 def _entry_path(rel: str, path: Path, asf: Path | None, params: FeatureParams, cache: Path) -> Path:
