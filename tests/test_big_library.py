@@ -149,7 +149,18 @@ def test_a_cached_clip_reads_its_frames_only_when_asked(tmp_path: Path) -> None:
         np.testing.assert_array_equal(b.body.links, a.body.links)
     # an entry removed after the build: a clear error when its frames are wanted
     late = MotionDatabase.build(folder, cache_dir=tmp_path / "cache", progress=False)
-    assert late.clips[0].entry is not None
-    late.clips[0].entry.unlink()
-    with pytest.raises(DanceError, match=r"cannot be read any more.*build the library again"):
+    gone, damaged = (c.entry for c in late.clips)
+    assert gone is not None and damaged is not None
+    gone.unlink()
+    with pytest.raises(DanceError, match=r"cannot be read any more.*run the command again"):
         late.clips[0].motion  # noqa: B018
+    # one damaged after the build (its frames' bytes overwritten): removed with the error,
+    # so that the next build analyses the clip again instead of failing the same way
+    data = bytearray(damaged.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 4096] = bytes(4096)
+    damaged.write_bytes(bytes(data))
+    with pytest.raises(DanceError, match=r"cannot be read any more"):
+        late.clips[1].body  # noqa: B018
+    assert not damaged.exists()
+    rebuilt = MotionDatabase.build(folder, cache_dir=tmp_path / "cache", progress=False)
+    assert rebuilt.analysed == 2 and len(rebuilt.clips) == 2

@@ -10,6 +10,7 @@ cannot be used is reported by name with the reason; the others still build.
 from __future__ import annotations
 
 import collections
+import contextlib
 import hashlib
 import json
 import os
@@ -148,9 +149,13 @@ class ClipAnalysis:
         try:
             motion, body = _read_frames(self.entry, self.name, self._skeleton)
         except Exception as e:  # deleted or damaged since the library was built
+            if self.entry.is_file():  # damaged: removed, so that the next build makes it anew
+                with contextlib.suppress(OSError):
+                    self.entry.unlink()
             raise MotionError(
                 f"{self.name}: its analysis in the cache ({self.entry}) cannot be read any "
-                f"more ({type(e).__name__}: {e}); build the library again"
+                f"more ({type(e).__name__}: {e}); run the command again to analyse the clip "
+                "anew"
             ) from None
         object.__setattr__(self, "_motion", motion)
         object.__setattr__(self, "_body", body)
