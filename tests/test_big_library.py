@@ -16,6 +16,7 @@ from offline.synthesis.candidates import (
     MAX_SLOT_BEATS,
     MIN_MOVES,
     RhythmIndex,
+    find_candidates,
     make_slots,
     rhythm_index,
     rhythm_scores,
@@ -164,3 +165,40 @@ def test_a_cached_clip_reads_its_frames_only_when_asked(tmp_path: Path) -> None:
     assert not damaged.exists()
     rebuilt = MotionDatabase.build(folder, cache_dir=tmp_path / "cache", progress=False)
     assert rebuilt.analysed == 2 and len(rebuilt.clips) == 2
+
+
+def _copies(tmp_path: Path, names: tuple[str, ...], n: int) -> Path:
+    """A folder of ``n`` byte-identical copies of each of the default library's ``names``."""
+    folder = tmp_path / "copies"
+    folder.mkdir()
+    for name in names:
+        data = (MOTIONS / name).read_bytes()
+        for k in range(n):
+            (folder / name.replace(".bvh.gz", f"_copy{k}.bvh.gz")).write_bytes(data)
+    return folder
+
+
+def test_a_slot_offers_a_piece_once_however_many_copies_hold_it(music, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    names = ("arm_wave.bvh.gz", "bounce.bvh.gz", "sway.bvh.gz")
+    db = MotionDatabase.build(_copies(tmp_path, names, 3), cache_dir=tmp_path, progress=False)
+    assert len(db.clips) == 9
+    for slot in make_slots(music):
+        shown = [
+            (c.clip // 3, round(c.start_s, 4), c.stretch, c.half_time, c.phase)
+            for c in find_candidates(slot, db.clips)
+        ]
+        assert shown and len(shown) == len(set(shown))  # no copy offers what another does
+
+
+def test_the_ranked_clips_spread_over_the_copies_of_different_takes(music, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    names = ("arm_wave.bvh.gz", "bounce.bvh.gz", "sway.bvh.gz", "march.bvh.gz")
+    db = MotionDatabase.build(_copies(tmp_path, names, 6), cache_dir=tmp_path, progress=False)
+    index = RhythmIndex.of_clips(db.clips)
+    family = index.families
+    assert len(set(family.tolist())) == len(names)  # copies share a family, takes do not
+    assert all(len(set(family[k : k + 6].tolist())) == 1 for k in range(0, 24, 6))
+    moves = [move_name(c.name) for c in db.clips]
+    for slot in make_slots(music):
+        top = index.rank(slot, list(range(len(db.clips))), MIN_MOVES, moves=moves)
+        # one place per family before any family has a second (keep // MIN_MOVES = 1)
+        assert len({int(family[c]) for c in top[: len(names)]}) == len(names)

@@ -31,6 +31,7 @@ table look-up per clip (about a thousandth of a clip's exact search). Libraries 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -248,6 +249,22 @@ def span_intensity(clip: ClipAnalysis, start_s: float, stretch: float, span_s: f
     return max(mean, 1e-6) * stretch  # s clip seconds per music second: s times as fast
 
 
+def _content_key(clip: ClipAnalysis, cand: Candidate, span_s: float) -> tuple[object, ...]:
+    """What a candidate shows, for telling copies apart from different pieces: its stretch,
+    its beat pattern and its clip's instant intensity (Eq. 5) over its span at 10 Hz,
+    rounded to 1e-4 rad/s."""
+    f = clip.features.instant_intensity
+    fps = clip.fps
+    a = round(cand.start_s * fps)
+    n = round(cand.stretch * span_s * fps)
+    values = f[max(0, a) : max(0, a) + n + 1 : max(1, round(fps / 10))]
+    return (
+        round(cand.stretch * 100),
+        cand.half_time + 2 * cand.phase,
+        tuple(np.round(values, 4).tolist()),
+    )
+
+
 def find_candidates(
     slot: Slot,
     clips: Sequence[ClipAnalysis],
@@ -317,18 +334,26 @@ def find_candidates(
     moves = {c.clip: move_name(clips[c.clip].name) for c in found}
     # the best ``keep`` by score (at most ``keep_per_clip`` per move) ...
     by_move: dict[str, list[Candidate]] = {}
+    contents: set[tuple[object, ...]] = set()
     for c in found:
         if c.score < floor:
             break
-        mine = by_move.setdefault(moves[c.clip], [])
+        mine = by_move.get(moves[c.clip], [])
         # the cap is per move: the tempo variants of one move would otherwise fill a slot
         if len(mine) >= keep_per_clip or c.key in seen:
             continue
         # two candidates of one clip starting within a beat of each other are one choice
         if any(o.clip == c.clip and abs(o.start_s - c.start_s) < 0.25 for o in mine):
             continue
+        # and so are two of different clips that show the same motion (copies of a take,
+        # or the same take under two names): a slot would offer one piece many times
+        content = _content_key(clips[c.clip], c, slot.duration_s)
+        if content in contents:
+            continue
+        contents.add(content)
         seen.add(c.key)
         mine.append(c)
+        by_move.setdefault(moves[c.clip], mine)
         if len(chosen) < keep:
             chosen.append(c)
     # ... and the best of the next moves until the slot offers MIN_MOVES: with phrase-long
@@ -486,9 +511,10 @@ class RhythmIndex:
         (the best over them), on the beat and half-time (times :data:`HALF_TIME_WEIGHT`).
         Equal promises are ordered by a hash of (slot, clip), so that the slots of a library
         of many equally good clips do not all draw on its first ones. With ``moves`` (the
-        move of each clip of ``allowed``), a move takes at most ``keep // MIN_MOVES`` places
-        before every other move has had its turn: the exact search is to offer
-        :data:`MIN_MOVES` moves, and the tempo variants of one move would fill the list.
+        move of each clip of ``allowed``), a move, and a family of clips with the same index
+        (:attr:`families`), takes at most ``keep // MIN_MOVES`` places before every other
+        has had its turn: the exact search is to offer :data:`MIN_MOVES` moves, and the
+        tempo variants of one move, or the copies of one take, would fill the list.
         """
         rel = slot.beats_s - slot.start_s
         pool = np.asarray(allowed, dtype=np.int64)
@@ -520,15 +546,31 @@ class RhythmIndex:
         order = np.lexsort((tie, -np.round(promise, 6)))
         if moves is not None:
             cap = max(1, keep // MIN_MOVES)
-            seen: dict[str, int] = {}
+            family = self.families[pool]
+            per_move: dict[str, int] = {}
+            per_family: dict[int, int] = {}
             first: list[int] = []
             later: list[int] = []
             for k in order:
-                n = seen.get(moves[k], 0)
-                seen[moves[k]] = n + 1
-                (first if n < cap else later).append(k)
+                m, f = per_move.get(moves[k], 0), per_family.get(int(family[k]), 0)
+                per_move[moves[k]], per_family[int(family[k])] = m + 1, f + 1
+                (first if m < cap and f < cap else later).append(k)
             order = np.array(first + later, dtype=np.int64)
         return [int(c) for c in pool[order[:keep]]]
+
+    @functools.cached_property
+    def families(self) -> np.ndarray:
+        """A label per clip, shared by clips whose whole index agrees to 0.1 (copies of one
+        take, cut a little differently; computed once): :meth:`rank` spreads its places over
+        them.
+
+        Returns
+        -------
+        np.ndarray [shape=(C,)], int
+        """
+        rounded = np.round(self.best.reshape(self.best.shape[0], -1), 1)
+        _, labels = np.unique(rounded, axis=0, return_inverse=True)
+        return np.asarray(labels).reshape(-1)
 
 
 def _index_key(db: MotionDatabase) -> str:
