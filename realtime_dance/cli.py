@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -155,6 +156,14 @@ def cmd_db_build(args: argparse.Namespace) -> int:
         _print_skipped(db)
     if not db.clips:
         raise _no_clips(db.folder)
+    from offline.synthesis.candidates import INDEX_MIN_CLIPS, rhythm_index
+
+    if len(db.clips) > INDEX_MIN_CLIPS:  # what `dance synth` of a big library reads first
+        t0 = time.perf_counter()
+        rhythm_index(db, cache_dir=args.cache)
+        print(
+            f"rhythm index of the {len(db.clips)} clips ready in {time.perf_counter() - t0:.2f} s"
+        )
     return EXIT_OK
 
 

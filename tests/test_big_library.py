@@ -24,7 +24,7 @@ from offline.synthesis.candidates import (
 from offline.synthesis.ending import StanceJoints, library_standing_poses, standing_poses
 from offline.synthesis.graph import build_graph
 from realtime_dance.picker import Picker
-from tests.cli_helpers import ROOT
+from tests.cli_helpers import ROOT, run_dance
 from tests.music_helpers import drums_under_chords
 
 MOTIONS = ROOT / "assets" / "motions"
@@ -170,7 +170,7 @@ def test_a_cached_clip_reads_its_frames_only_when_asked(tmp_path: Path) -> None:
 def _copies(tmp_path: Path, names: tuple[str, ...], n: int) -> Path:
     """A folder of ``n`` byte-identical copies of each of the default library's ``names``."""
     folder = tmp_path / "copies"
-    folder.mkdir()
+    folder.mkdir(parents=True)
     for name in names:
         data = (MOTIONS / name).read_bytes()
         for k in range(n):
@@ -202,3 +202,17 @@ def test_the_ranked_clips_spread_over_the_copies_of_different_takes(music, tmp_p
         top = index.rank(slot, list(range(len(db.clips))), MIN_MOVES, moves=moves)
         # one place per family before any family has a second (keep // MIN_MOVES = 1)
         assert len({int(family[c]) for c in top[: len(names)]}) == len(names)
+
+
+def test_db_build_of_a_big_library_makes_its_rhythm_index_too(tmp_path: Path) -> None:
+    from offline.synthesis.candidates import INDEX_MIN_CLIPS
+
+    folder = _copies(tmp_path, ("arm_wave.bvh.gz",), INDEX_MIN_CLIPS + 1)
+    cache = tmp_path / "cache"
+    r = run_dance("db", "build", str(folder), "--cache", str(cache), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert f"rhythm index of the {INDEX_MIN_CLIPS + 1} clips ready" in r.stdout
+    assert len(list(cache.glob("rhythm-*.npz"))) == 1
+    small = _copies(tmp_path / "small", ("arm_wave.bvh.gz",), 3)
+    r = run_dance("db", "build", str(small), "--cache", str(cache), cwd=tmp_path)
+    assert r.returncode == 0 and "rhythm index" not in r.stdout
