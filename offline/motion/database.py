@@ -644,7 +644,7 @@ def _analyse_on_dask(
         ) from None
     url = "tcp://" + address.removeprefix("dask://").removeprefix("tcp://")
     try:
-        client = Client(url, timeout=10, set_as_default=False)
+        client = Client(url, timeout=5, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as e:
         raise ParameterError(
             f"cannot reach the Dask scheduler at {address} ({e}); start one (`dask scheduler`, "

@@ -536,7 +536,7 @@ class RhythmIndex:
                 cols = np.arange(self.periods_s.size)
             if cols.size == 0:
                 continue
-            got = self.best[pool][:, cols, n - 1].max(axis=1) * weight
+            got = self.best[pool[:, None], cols[None, :], n - 1].max(axis=1) * weight
             promise = np.maximum(promise, got)
         # a multiplicative hash of (slot, clip): the same every run, different per slot
         mask = np.uint64((1 << 32) - 1)
