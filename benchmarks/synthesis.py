@@ -375,17 +375,10 @@ def command_wall(data: Path, cache: Path, repeat: int) -> None:
     if not song.is_file():
         print(f"{song} not found: command timing skipped")
         return
-    root = Path(__file__).resolve().parent.parent
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "dance.bvh"
-        cmd = [sys.executable, "-m", "realtime_dance", "synth", str(song), "-o", str(out)]
-        cmd += ["--motions", str(data / "motion" / "cmu_salsa"), "--cache", str(cache)]
-        times = []
-        for k in range(max(1, repeat) + 1):  # the first warms the cache
-            t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, capture_output=True, cwd=root)
-            if k:
-                times.append(time.perf_counter() - t0)
+    salsa = data / "motion" / "cmu_salsa"
+    # the first run warms the cache
+    runs = [_command(str(song.resolve()), salsa, cache) for _ in range(max(1, repeat) + 1)]
+    times = [wall for wall, _ in runs[1:]]
     med = statistics.median(times)
     bytecode = "off" if os.environ.get("PYTHONDONTWRITEBYTECODE") else "on"
     print(
