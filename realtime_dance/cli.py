@@ -316,7 +316,7 @@ def _synth_idle(args: argparse.Namespace, music: MusicAnalysis, db: MotionDataba
     from offline.synthesis.ending import idle
 
     print(_no_beat_warning(music) + " The dancer stands and breathes.", file=sys.stderr)
-    motion = idle(db, music.duration_s, db.clips[0].motion.fps)
+    motion = idle(db, music.duration_s, db.clips[0].fps)
     write_bvh(motion, args.output, on_floor=True)
     if args.report:
         report = {

@@ -337,8 +337,8 @@ class MotionDatabase:
             rows.append(
                 {
                     "name": c.name,
-                    "fps": c.motion.fps,
-                    "frames": c.motion.n_frames,
+                    "fps": c.fps,
+                    "frames": c.n_frames,
                     "duration_s": round(c.duration_s, 3),
                     "keyposes": int(f.keyposes.size),
                     "keyposes_per_s": round(f.keypose_rate(), 3),
