@@ -620,7 +620,7 @@ def synthesize(
         progress.start("candidates")
     # a big library is searched among the clips its rhythm index ranks best for each slot
     index = rhythm_index(db, cache_dir=cache_dir) if len(same_rate) > INDEX_MIN_CLIPS else None
-    same_rate_moves = [move_name(db.clips[c].name) for c in same_rate]
+    same_rate_moves = [move_name(db.clips[c].name) for c in same_rate] if index else []
     for slot in slots:
         if progress is not None:
             progress.within(slot.index / len(slots))
