@@ -17,7 +17,13 @@ from offline.errors import ParameterError
 from offline.metrics import hit_f_measure
 from offline.signals import break_with_pickup, click_track, drum_pattern, offbeat_intro, swung_band
 from realtime_dance.stream.analysis import StreamAnalyzer
-from realtime_dance.stream.beats import FREE_S, MIN_LEAD_S, RISE_UNTIL_S, OnlineBeatTracker
+from realtime_dance.stream.beats import (
+    FREE_S,
+    MIN_LEAD_S,
+    RISE_UNTIL_S,
+    SILENCE_LEVEL,
+    OnlineBeatTracker,
+)
 from realtime_dance.stream.cqt import SlidingCQT
 from realtime_dance.stream.onset import OnlineOnset
 from realtime_dance.stream.ring import RingBuffer
@@ -286,6 +292,42 @@ def test_tracker_stops_in_silence_and_recovers() -> None:
     truth = beats_b + start_b
     f, _, _ = hit_f_measure(truth[truth > start_b + 5.0], resumed[resumed > start_b + 5.0])
     assert f >= 0.95
+
+
+def test_hi_hats_alone_between_the_drums_are_not_silence() -> None:
+    """A half-time groove at 70 BPM: kick on 1, snare on 3, closed hats on the eighths. For
+    1.5 s between kick and snare only the hats sound, above the C3-C6 CQT; counted as silence
+    there, the beats stopped and never started (none in 30 s). The hats keep the stream live,
+    and the beats are on the grid."""
+    y, truth = drum_pattern(70, 30.0, sr=44100, style="half", rng=np.random.default_rng([7, 70, 0]))
+    sc = SlidingCQT(44100)
+    frames = _sliding_frames(sc, y[: 44100 * 4], [(a, a + 4410) for a in range(0, 44100 * 4, 4410)])
+    assert np.mean(frames.max(axis=1) < SILENCE_LEVEL) > 0.5  # the CQT alone: silent
+    an = StreamAnalyzer(44100)
+    t = np.array([b.t_s for b in an.push(y)])
+    assert t.size > 20
+    f, _, _ = hit_f_measure(truth[truth > 8.0], t[t > 8.0])
+    assert f >= 0.9
+
+
+def test_tracker_keeps_its_phase_when_it_takes_a_faster_tempo() -> None:
+    """A rock groove at 200 BPM, read at 100 BPM first: the double is taken between two
+    beats, when the next beat at the new period is already too close to publish. It used
+    to be published late instead, a third of a beat off, and the grid stayed there (F 0.46
+    after 8 s); the beat is now skipped and the grid keeps its phase."""
+    y, truth = drum_pattern(
+        200, 30.0, sr=44100, style="rock", rng=np.random.default_rng([7, 200, 0])
+    )
+    an = StreamAnalyzer(44100)
+    beats = an.push(y)
+    bpm = np.array([b.bpm for b in beats])
+    assert bpm[0] == pytest.approx(100, rel=0.03) and bpm[-1] == pytest.approx(200, rel=0.03)
+    assert an.tracker.skipped_beats >= 1
+    t = np.array([b.t_s for b in beats])
+    f, _, _ = hit_f_measure(truth[truth > 8.0], t[t > 8.0])
+    assert f >= 0.95
+    lead = np.array([b.t_s - b.emitted_at_s for b in beats])
+    assert np.all(lead >= MIN_LEAD_S - 1e-9)
 
 
 def test_tracker_does_not_flip_metrical_level() -> None:

@@ -189,6 +189,9 @@ class StreamAnalyzer:
         self.keep_envelope = keep_envelope
         self.envelope: list[float] = []
         self._block = self.cqt.hop_length * 16
+        # the percussive spectrum in the CQT's units: a full-scale sine reads 0.5 in both
+        # (a Hann window of n_fft samples sums to n_fft / 2)
+        self._perc_unit = 2.0 / self.cqt.n_fft
 
     @property
     def fps(self) -> float:
@@ -231,7 +234,10 @@ class StreamAnalyzer:
                 if self.keep_envelope:
                     self.envelope.append(d)
                 active = self.tracker.active_frames
-                beat = self.tracker.push(d, self.onset.level)
+                # silence is silence in both bands: a bar of hi-hats alone (a drum machine's
+                # half-time groove) has nothing in the C3-C6 CQT between its kicks
+                level = max(self.onset.level, float(self.cqt.percussive[i].max()) * self._perc_unit)
+                beat = self.tracker.push(d, level)
                 if self.tracker.active_frames == 0 and active > 0:
                     self.steadiness.reset()  # a silence: the next sound is judged afresh
                 else:

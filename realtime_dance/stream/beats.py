@@ -88,7 +88,9 @@ CHANGE_AFTER: int = 4
 FLIP_AFTER: int = 32
 """Estimates in a row before a metrical relative of the current tempo is taken."""
 SILENCE_LEVEL: float = 1e-4
-"""CQT magnitude below which a frame is silent (a full-scale sine reads 0.5)."""
+"""Level below which a frame is silent: its largest CQT magnitude, or its largest magnitude
+above C6 where that is louder (:class:`~realtime_dance.stream.analysis.StreamAnalyzer`;
+a full-scale sine reads 0.5 in both)."""
 SILENCE_S: float = 1.0
 """Silence that stops the beats [s]."""
 FREE_S: float = 10.0
@@ -260,6 +262,7 @@ class OnlineBeatTracker:
         self._last_level = 0.0  # the same for the beat before
         self._falls = 0  # beats in a row whose loudest frame fell by FALL_DB
         self.quiet_beats = 0  # beats kept on the grid but not published (no onsets)
+        self.skipped_beats = 0  # beats on the grid too close to publish in time
 
     # -- envelope history -------------------------------------------------------------
     def _history(self, n: int) -> np.ndarray:
@@ -294,7 +297,8 @@ class OnlineBeatTracker:
         d : float >= 0
             :class:`~realtime_dance.stream.onset.OnlineOnset` output.
         level : float >= 0
-            Largest CQT magnitude of the frame (silence detection).
+            The frame's level (:data:`SILENCE_LEVEL`): silence detection, and how loud
+            each beat is (:meth:`_quiet_grid`).
 
         Returns
         -------
@@ -408,6 +412,13 @@ class OnlineBeatTracker:
                 # another grid has carried the onsets: move there
                 self.last_beat += shift * period
                 expected = self.last_beat + period
+            if expected < earliest:
+                # too close to publish in time (the period has just shortened: a faster
+                # tempo taken between two beats): skip it rather than move the grid late
+                skip = float(np.ceil((earliest - expected) / period))
+                self.last_beat += skip * period
+                expected += skip * period
+                self.skipped_beats += int(skip)
             lo, hi = expected - SEARCH * period, expected + SEARCH * period
         else:
             lo, hi = earliest, earliest + period
