@@ -18,10 +18,12 @@ from offline.metrics import hit_f_measure
 from offline.signals import break_with_pickup, click_track, drum_pattern, offbeat_intro, swung_band
 from realtime_dance.stream.analysis import StreamAnalyzer
 from realtime_dance.stream.beats import (
+    FLIP_AFTER,
     FREE_S,
     MIN_LEAD_S,
     RISE_UNTIL_S,
     SILENCE_LEVEL,
+    Beat,
     OnlineBeatTracker,
 )
 from realtime_dance.stream.cqt import SlidingCQT
@@ -311,23 +313,71 @@ def test_hi_hats_alone_between_the_drums_are_not_silence() -> None:
 
 
 def test_tracker_keeps_its_phase_when_it_takes_a_faster_tempo() -> None:
-    """A rock groove at 200 BPM, read at 100 BPM first: the double is taken between two
-    beats, when the next beat at the new period is already too close to publish. It used
-    to be published late instead, a third of a beat off, and the grid stayed there (F 0.46
-    after 8 s); the beat is now skipped and the grid keeps its phase."""
-    y, truth = drum_pattern(
-        200, 30.0, sr=44100, style="rock", rng=np.random.default_rng([7, 200, 0])
-    )
-    an = StreamAnalyzer(44100)
-    beats = an.push(y)
-    bpm = np.array([b.bpm for b in beats])
-    assert bpm[0] == pytest.approx(100, rel=0.03) and bpm[-1] == pytest.approx(200, rel=0.03)
-    assert an.tracker.skipped_beats >= 1
-    t = np.array([b.t_s for b in beats])
-    f, _, _ = hit_f_measure(truth[truth > 8.0], t[t > 8.0])
-    assert f >= 0.95
-    lead = np.array([b.t_s - b.emitted_at_s for b in beats])
-    assert np.all(lead >= MIN_LEAD_S - 1e-9)
+    """The period halves (100 -> 200 BPM) 0.15 s after a beat, when the next beat of the
+    new grid, 0.3 s after it, can no longer be published 0.25 s ahead. It used to be
+    published at the earliest time instead, a third of a beat late, and the continuity
+    term kept the grid there (a 200 BPM rock groove: F 0.46); it is now skipped and the
+    grid keeps its phase."""
+    fps = 100.0
+    tr = OnlineBeatTracker(fps, latency_s=0.07)
+    tr._update_tempo = lambda: None  # type: ignore[method-assign]  # the tempo is given
+    tr.period = 60.0  # [frames]: 100 BPM
+    onsets = {0: 1.0, 30: 0.6}  # every 0.3 s, the 100 BPM beats louder
+
+    def push(frame: int) -> Beat | None:
+        return tr.push(onsets.get(frame % 60, 0.0), 0.5)
+
+    frame = 0
+    # on until 15 frames after a beat, the next one not planned yet
+    while frame < 1000 or tr.next_beat is not None or tr.now_frames < (tr.last_beat or 0) + 15:
+        beat = push(frame)
+        frame += 1
+        if beat is not None:
+            assert round(beat.t_s * fps) % 60 == 0  # on the loud onsets
+    tr.period = 30.0  # 200 BPM, taken 15 frames after a beat
+    beats = []
+    while len(beats) < 10:
+        beat = push(frame)
+        frame += 1
+        if beat is not None:
+            beats.append(beat)
+    assert tr.skipped_beats >= 1
+    t = np.array([b.t_s for b in beats]) * fps
+    assert np.all(np.abs(t - 30.0 * np.round(t / 30.0)) <= 1.0)  # on the 200 BPM grid
+    assert all(b.t_s - b.emitted_at_s >= MIN_LEAD_S - 1e-9 for b in beats)
+
+
+@pytest.mark.parametrize(("pattern", "flips"), [((2, 2, 2, 1), True), ((2, 1), False)])
+def test_a_metrical_relative_needs_more_estimates_for_it_than_against_it(
+    monkeypatch: pytest.MonkeyPatch, pattern: tuple[int, ...], flips: bool
+) -> None:
+    """After the free bars, estimates of twice the period, three in every four, move the
+    tempo (FLIP_AFTER more for it than against it); half of them do not. An estimate of
+    the current tempo used to reset the count, so a level the estimator reads nine times
+    in ten after 8 s was never taken (synthetic rock at 160-190 BPM: read at half tempo
+    for 20 s to all 30 s)."""
+    from realtime_dance.stream import beats as beats_module
+
+    fps, period = 100.0, 40.0  # 150 BPM
+    calls = []
+
+    def estimate(D: np.ndarray, **_: float) -> rhythm.TempoEstimate:
+        p = period * pattern[len(calls) % len(pattern)] if not tr.free else period
+        calls.append(p)
+        return rhythm.TempoEstimate(p, 0.0, 60.0 * fps / p)
+
+    monkeypatch.setattr(beats_module, "estimate_tempo", estimate)
+    tr = OnlineBeatTracker(fps)
+    tr.period = period
+    frame = 0
+    while tr.free:  # the free bars: every estimate the tempo it has
+        tr.push(1.0 if frame % 40 == 0 else 0.0, 0.5)
+        frame += 1
+    calls.clear()
+    while len(calls) < 4 * FLIP_AFTER:
+        tr.push(1.0 if frame % 40 == 0 else 0.0, 0.5)
+        frame += 1
+    assert (tr.period == pytest.approx(2 * period)) is flips
 
 
 def test_tracker_does_not_flip_metrical_level() -> None:

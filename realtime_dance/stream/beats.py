@@ -19,9 +19,10 @@ comb decides, over one period from the earliest publishable time.
 
 Stability rules, so that the grid neither wobbles nor flips: an estimate within 5% of the
 current period nudges it (a quarter of the way); a different tempo is taken after
-:data:`CHANGE_AFTER` agreeing estimates in a row; a metrical relative (twice, half,
+:data:`CHANGE_AFTER` more estimates for it than against it (a leaky count: an estimate of
+another tempo, or of the current one, takes one off); a metrical relative (twice, half,
 1.5x or 2/3 the period), which the estimator may prefer for a moment on a fill, only after
-:data:`FLIP_AFTER` more agreeing than disagreeing estimates (8 s or more). A stretch of
+:data:`FLIP_AFTER` more for it than against it (8 s or more). A stretch of
 :data:`SILENCE_S` below :data:`SILENCE_LEVEL` stops the beats; they resume, re-anchored,
 after :data:`RELOCK_S` of sound.
 
@@ -372,7 +373,10 @@ class OnlineBeatTracker:
         ratio = est / self.period
         if abs(np.log(ratio)) < SAME_TEMPO:
             self.period += NUDGE * (est - self.period)
-            self._cand, self._cand_count = None, 0
+            if self._cand_count > 1:
+                self._cand_count -= 1  # leaky: one estimate of the old tempo does not start over
+            else:
+                self._cand, self._cand_count = None, 0
             return
         if self._cand is not None and abs(np.log(est / self._cand)) < SAME_TEMPO:
             self._cand_count += 1
