@@ -1107,3 +1107,54 @@ def demo_song(*, sr: int = 44100, seed: int = 7) -> tuple[np.ndarray, np.ndarray
     y = _fade(y, sr=sr, out_s=0.05)
     beats_s = np.arange(round(end_s / (60.0 / DEMO_BPM)) + 1) * (60.0 / DEMO_BPM)
     return _normalise(y), beats_s
+
+
+def wander_tempo(
+    y: np.ndarray,
+    beats_s: np.ndarray,
+    *,
+    sr: int,
+    depth: float,
+    cycle_s: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A piece played with a tempo that wanders like a band's: ``+-depth`` over ``cycle_s``.
+
+    The signal is read at a varying rate, ``1 + depth * sin(2 pi u / cycle_s)`` seconds of
+    ``y`` per second of the output ``u`` (linear interpolation between samples, so pitch
+    follows the rate as on a varispeed tape; a drum kit stays a drum kit), and every beat
+    moves with its sample. The output is as long as the part of ``y`` it reaches.
+
+    Parameters
+    ----------
+    y : np.ndarray [shape=(n,)]
+        Mono signal at ``sr``.
+    beats_s : np.ndarray [shape=(B,)] [s]
+        Its beat times.
+    sr : int >= 8000 [Hz]
+    depth : float in [0, 0.5)
+        Largest relative change of the tempo.
+    cycle_s : float > 0 [s]
+        Period of the change.
+
+    Returns
+    -------
+    (y_out, beats_out) : np.ndarray [shape=(m,)] float32 and [shape=(B',)] [s]
+        The beats that fall inside ``y_out``.
+    """
+    _check_sr(sr)
+    if not 0.0 <= depth < 0.5 or cycle_s <= 0:
+        raise ParameterError(f"depth={depth} must be in [0, 0.5) and cycle_s={cycle_s} > 0")
+    y = np.asarray(y, dtype=np.float64)
+    if y.ndim != 1:
+        raise ParameterError(f"y must be mono with shape (n,), got shape {y.shape}")
+    n = y.shape[0]
+    # source position [samples] of each output sample: the integral of the rate
+    u = np.arange(int(n / (1.0 - depth)) + 1, dtype=np.float64) / sr
+    rate = 1.0 + depth * np.sin(2.0 * np.pi * u / cycle_s)
+    src = np.concatenate([[0.0], np.cumsum(rate[:-1])])
+    m = int(np.searchsorted(src, n - 1, side="right"))
+    src, u = src[:m], u[:m]
+    out = np.interp(src, np.arange(n, dtype=np.float64), y).astype(np.float32)
+    beats = np.asarray(beats_s, dtype=np.float64)
+    beats = beats[beats * sr <= src[-1]]
+    return out, np.interp(beats * sr, src, u)

@@ -94,6 +94,26 @@ def test_click_energy_peaks_on_every_beat() -> None:
     assert np.max(np.abs(y[between])) == 0.0
 
 
+def test_a_wandering_tempo_moves_every_click_with_its_beat() -> None:
+    """+-5 % over 10 s: the clicks sound where the warped beats say, the intervals swing
+    by the depth, and the bad arguments are refused."""
+    y, beats_s = signals.click_track(120.0, 30.0, sr=SR, phase_s=0.1)
+    out, warped_s = signals.wander_tempo(y, beats_s, sr=SR, depth=0.05, cycle_s=10.0)
+    assert out.dtype == np.float32 and warped_s.size >= beats_s.size - 2
+    errors = peak_errors_s(energy_envelope(out, sr=SR), warped_s, sr=SR, half_s=0.2)
+    assert np.max(np.abs(errors)) <= ONSET_TOLERANCE_S
+    intervals = np.diff(warped_s)
+    assert intervals.max() / 0.5 == pytest.approx(1 / 0.95, abs=0.01)
+    assert intervals.min() / 0.5 == pytest.approx(1 / 1.05, abs=0.01)
+    flat, same_s = signals.wander_tempo(y, beats_s, sr=SR, depth=0.0, cycle_s=10.0)
+    np.testing.assert_allclose(same_s, beats_s[: same_s.size])
+    np.testing.assert_allclose(flat, y[: flat.size], atol=1e-6)
+    with pytest.raises(ParameterError):
+        signals.wander_tempo(y, beats_s, sr=SR, depth=0.6, cycle_s=10.0)
+    with pytest.raises(ParameterError):
+        signals.wander_tempo(y[:, None], beats_s, sr=SR, depth=0.1, cycle_s=10.0)
+
+
 @pytest.mark.parametrize("style", sorted(signals.DRUM_STYLES))
 def test_drum_energy_peaks_on_the_kicks(style: str, rng: np.random.Generator) -> None:
     bpm = 110.0

@@ -15,7 +15,14 @@ from offline import cqt as offline_cqt
 from offline import rhythm
 from offline.errors import ParameterError
 from offline.metrics import hit_f_measure
-from offline.signals import break_with_pickup, click_track, drum_pattern, offbeat_intro, swung_band
+from offline.signals import (
+    break_with_pickup,
+    click_track,
+    drum_pattern,
+    offbeat_intro,
+    swung_band,
+    wander_tempo,
+)
 from realtime_dance.stream.analysis import StreamAnalyzer
 from realtime_dance.stream.beats import (
     FLIP_AFTER,
@@ -378,6 +385,19 @@ def test_a_metrical_relative_needs_more_estimates_for_it_than_against_it(
         tr.push(1.0 if frame % 40 == 0 else 0.0, 0.5)
         frame += 1
     assert (tr.period == pytest.approx(2 * period)) is flips
+
+
+@pytest.mark.parametrize(("bpm", "style"), [(100, "four"), (140, "rock")])
+def test_tracker_follows_a_tempo_that_wanders(bpm: int, style: str) -> None:
+    """A band without a click: the tempo wanders by +-3 % over 20 s. The tempo estimate
+    follows seconds late; the predictions read the comb at local periods too and stay on
+    the beat (with the estimate's period alone the grid slid half a beat off and back:
+    F 0.37-0.40)."""
+    y, b = drum_pattern(bpm, 45.0, sr=SR, style=style, rng=np.random.default_rng(bpm))
+    y, truth = wander_tempo(y, b, sr=SR, depth=0.03, cycle_s=20.0)
+    t = np.array([x.t_s for x in StreamAnalyzer(SR).push(y)])
+    f, _, _ = hit_f_measure(truth[truth > 8.0], t[t > 8.0])
+    assert f >= 0.95
 
 
 def test_tracker_does_not_flip_metrical_level() -> None:

@@ -144,6 +144,17 @@ JUDGE_AFTER: int = 2
 """...on this many beats in a row, and lead the comb over :data:`LONG_S` too."""
 AGREE_ESTIMATES: int = 64
 """Tempo estimates kept for :attr:`OnlineBeatTracker.recent_periods` (16 s of them)."""
+LOCAL_PERIOD: float = 0.06
+"""The next beat is also searched at local periods within this fraction of the tempo's
+(:meth:`OnlineBeatTracker._predict`)..."""
+LOCAL_STEPS: int = 13
+"""... in this many steps. Measured on drum grooves whose tempo wanders (benchmark table
+(e), "wobble": +-3 % over 20 s at 96 and 128 BPM) the online F went from 0.40-0.54 to
+0.85-1.00, and F and AMLt of the ten reference pieces and of the other synthetic cases
+stayed the same; with the local periods nudging the tempo as well (by a quarter or a half
+each beat) the reference pieces lost 0.004-0.014 of mean F, with the continuity term on
+the local period a quarter as strong, 0.08 (a syncopation pulled the grid). A wander of
++-6 % over 15 s is still lost (F 0.2-0.35): the tempo estimate lags by more than this."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
 QUIET_PERIODS: float = 1.5
@@ -264,6 +275,7 @@ class OnlineBeatTracker:
         self._falls = 0  # beats in a row whose loudest frame fell by FALL_DB
         self.quiet_beats = 0  # beats kept on the grid but not published (no onsets)
         self.skipped_beats = 0  # beats on the grid too close to publish in time
+        self.local_period: float | None = None  # [frames] of the last prediction's comb
 
     # -- envelope history -------------------------------------------------------------
     def _history(self, n: int) -> np.ndarray:
@@ -497,7 +509,7 @@ class OnlineBeatTracker:
         x: np.ndarray,
         first: int,
         cands: np.ndarray,
-        period: float,
+        period: float | np.ndarray,
         *,
         decay: float = COMB_DECAY,
     ) -> np.ndarray:
@@ -508,7 +520,7 @@ class OnlineBeatTracker:
         """
         n = x.size
         k = np.arange(1, COMB_BEATS + 1, dtype=np.float64)
-        pos = cands[:, None] - k[None, :] * period - first
+        pos = cands[:, None] - k[None, :] * np.reshape(period, (-1, 1)) - first
         ok = (pos >= 0) & (pos <= n - 1)
         w = np.where(ok, decay ** (k - 1)[None, :], 0.0)
         vals = np.interp(pos, np.arange(n, dtype=np.float64), x)
@@ -584,9 +596,25 @@ class OnlineBeatTracker:
         return float(h[-k:].mean()) >= RISE_RATIO * max(float(h[:-k].mean()), 1e-9)
 
     def _predict(self, x: np.ndarray, first: int, lo: float, hi: float, period: float) -> float:
-        """The best next beat in ``[lo, hi]`` frames from the comb and the continuity penalty."""
+        """The best next beat in ``[lo, hi]`` frames from the comb and the continuity penalty.
+
+        Following a grid, each candidate is also read at local periods within
+        :data:`LOCAL_PERIOD` of the tempo's: the comb at ``c - k P'`` and the continuity
+        term ``TIGHTNESS * (log((c - last) / P')^2 + log(P' / P)^2)``. A player's tempo
+        wanders by a few percent over seconds, and the tempo estimate (the last
+        :data:`WINDOW_S`) follows it seconds late; read at that period, the comb's eight
+        beats smear over several frames, the continuity term alone places the beat, and
+        the grid slides off the music.
+        """
         cands = np.arange(lo, hi + 0.25, 0.5)
-        score = self._comb(x, first, cands, period)
-        if self.last_beat is not None:
-            score = score - TIGHTNESS * np.log((cands - self.last_beat) / period) ** 2
-        return float(cands[int(np.argmax(score))])
+        if self.last_beat is None:
+            score = self._comb(x, first, cands, period)
+            return float(cands[int(np.argmax(score))])
+        local = period * (1.0 + np.linspace(-LOCAL_PERIOD, LOCAL_PERIOD, LOCAL_STEPS))
+        c = np.repeat(cands, local.size)
+        p = np.tile(local, cands.size)
+        score = self._comb(x, first, c, p)
+        score -= TIGHTNESS * (np.log((c - self.last_beat) / p) ** 2 + np.log(p / period) ** 2)
+        best = int(np.argmax(score))
+        self.local_period = float(p[best])
+        return float(c[best])
