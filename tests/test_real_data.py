@@ -113,3 +113,23 @@ def test_recordings_are_present() -> None:
     if not DATA.is_dir():
         pytest.skip(f"{DATA} is absent")
     assert len(RECORDINGS) == 4
+
+
+def test_the_online_grid_does_not_walk_on_a_steady_recording() -> None:
+    """Let's Go Fishin' after 105 s, where both trackers read 177 BPM: the online beats stay
+    on the offline ones. Searched at local periods with no margin for the tempo's own, the
+    online grid drifted 0.1 s early there (a quarter of a beat) in 20 s."""
+    path = DATA / "recordings" / "Karissa_Hobbs_-_Lets_Go_Fishin.hq.ogg"
+    if not path.is_file():
+        pytest.skip(f"needs {path}")
+    y, sr = load_audio(path, sr=None)
+    y = y.mean(axis=1) if y.ndim > 1 else y
+    online = np.array([b.t_s for b in StreamAnalyzer(sr).push(np.asarray(y, np.float32))])
+    offline = analyze_music(path).beats_s
+    period = float(np.median(np.diff(offline)))
+    late = online[(online > 105.0) & (online < offline[-1])]
+    assert late.size > 40
+    assert 60.0 / np.median(np.diff(late)) == pytest.approx(177, rel=0.03)
+    offsets = late - offline[np.abs(late[:, None] - offline[None, :]).argmin(axis=1)]
+    assert np.abs(np.median(offsets)) / period < 0.08
+    assert np.percentile(np.abs(offsets), 90) < 0.035  # [s]

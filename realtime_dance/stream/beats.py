@@ -148,13 +148,18 @@ LOCAL_PERIOD: float = 0.06
 """The next beat is also searched at local periods within this fraction of the tempo's
 (:meth:`OnlineBeatTracker._predict`)..."""
 LOCAL_STEPS: int = 13
-"""... in this many steps. Measured on drum grooves whose tempo wanders (benchmark table
-(e), "wobble": +-3 % over 20 s at 96 and 128 BPM) the online F went from 0.40-0.54 to
-0.85-1.00, and F and AMLt of the ten reference pieces and of the other synthetic cases
-stayed the same; with the local periods nudging the tempo as well (by a quarter or a half
-each beat) the reference pieces lost 0.004-0.014 of mean F, with the continuity term on
-the local period a quarter as strong, 0.08 (a syncopation pulled the grid). A wander of
-+-6 % over 15 s is still lost (F 0.2-0.35): the tempo estimate lags by more than this."""
+"""... in this many steps (odd: the middle one is the tempo's period), ..."""
+LOCAL_MARGIN: float = 0.2
+"""... and a local period is taken only where it scores this much more than the tempo's
+[units of the salience's standard deviation]. Measured on drum grooves whose tempo wanders
++-3 % over 20 s at 96 and 128 BPM: online F 0.40-0.54 -> 0.87-1.00; the ten reference
+pieces and the other synthetic cases unchanged. Without the margin a steady recording's
+small leanings walked the grid: Let's Go Fishin' (177 BPM) drifted 0.1 s early over 20 s
+(agreement with the offline tracker 0.755 -> 0.587); with it 0.755. Not reached: a wander of
++-6 % over 15 s (F 0.2-0.35: the tempo estimate lags by more than the local periods
+reach). Tried and not kept: the local period nudging the tempo (the reference pieces' mean
+F -0.004 to -0.014), its continuity term a quarter as strong (-0.08: a syncopation pulled
+the grid), four times as strong (the wander back to 0.71-1.00)."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
 QUIET_PERIODS: float = 1.5
@@ -616,5 +621,13 @@ class OnlineBeatTracker:
         score = self._comb(x, first, c, p)
         score -= TIGHTNESS * (np.log((c - self.last_beat) / p) ** 2 + np.log(p / period) ** 2)
         best = int(np.argmax(score))
+        # the tempo's own period (the middle step) unless a local one is clearly better:
+        # otherwise a steady song's small leanings walk the grid off (Let's Go Fishin',
+        # 177 BPM, 0.1 s early after 20 s)
+        fixed = score.reshape(cands.size, local.size)[:, LOCAL_STEPS // 2]
+        at = int(np.argmax(fixed))
+        if score[best] < fixed[at] + LOCAL_MARGIN:
+            self.local_period = float(period)
+            return float(cands[at])
         self.local_period = float(p[best])
         return float(c[best])
