@@ -85,9 +85,9 @@ NUDGE: float = 0.25
 SAME_TEMPO: float = 0.05
 """Relative difference below which an estimate is the current tempo."""
 CHANGE_AFTER: int = 4
-"""Agreeing estimates in a row before a new tempo is taken."""
+"""Estimates for a new tempo, net of those against it, before it is taken (a leaky count)."""
 FLIP_AFTER: int = 32
-"""Estimates in a row before a metrical relative of the current tempo is taken."""
+"""The same for a metrical relative of the current tempo (after the free bars)."""
 SILENCE_LEVEL: float = 1e-4
 """Level below which a frame is silent: its largest CQT magnitude, or its largest magnitude
 above C6 where that is louder (:class:`~realtime_dance.stream.analysis.StreamAnalyzer`;
@@ -159,7 +159,7 @@ small leanings walked the grid: Let's Go Fishin' (177 BPM) drifted 0.1 s early o
 +-6 % over 15 s (F 0.2-0.35: the tempo estimate lags by more than the local periods
 reach). Tried and not kept: the local period nudging the tempo (the reference pieces' mean
 F -0.004 to -0.014), its continuity term a quarter as strong (-0.08: a syncopation pulled
-the grid), four times as strong (the wander back to 0.71-1.00)."""
+the grid), twice or four times as strong (the wander at 0.71-1.00, 0.54-0.63)."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
 QUIET_PERIODS: float = 1.5
