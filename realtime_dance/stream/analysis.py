@@ -236,7 +236,7 @@ class StreamAnalyzer:
                 active = self.tracker.active_frames
                 # silence is silence in both bands: a bar of hi-hats alone (a drum machine's
                 # half-time groove) has nothing in the C3-C6 CQT between its kicks
-                level = max(self.onset.level, float(self.cqt.percussive[i].max()) * self._perc_unit)
+                level = max(self.onset.level, self.onset.percussive_level * self._perc_unit)
                 beat = self.tracker.push(d, level)
                 if self.tracker.active_frames == 0 and active > 0:
                     self.steadiness.reset()  # a silence: the next sound is judged afresh

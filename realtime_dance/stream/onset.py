@@ -51,7 +51,8 @@ class OnlineOnset:
     -----
     :meth:`push` takes frame ``t`` and returns ``D(t - 1)`` (``None`` for the first frame).
     After it, :attr:`tonal` and :attr:`percussive_flux` are the two raw parts of frame
-    ``t - 1`` and :attr:`level` the largest CQT magnitude of frame ``t`` (for silence).
+    ``t - 1``, :attr:`level` the largest CQT magnitude of frame ``t`` and
+    :attr:`percussive_level` the largest magnitude of its spectrum above C6 (for silence).
     :attr:`n_out` counts envelope values produced since :meth:`reset`.
     """
 
@@ -101,6 +102,7 @@ class OnlineOnset:
         self.tonal = 0.0
         self.percussive_flux = 0.0
         self.level = 0.0
+        self.percussive_level = 0.0
 
     def _compress(self, x: np.ndarray, peak: float, out: np.ndarray) -> None:
         if peak <= 0.0:
@@ -125,9 +127,10 @@ class OnlineOnset:
         X = np.asarray(X, dtype=np.float32)
         P = np.asarray(percussive, dtype=np.float32)
         self.level = float(X.max()) if X.size else 0.0
+        self.percussive_level = float(P.max()) if P.size else 0.0
         if self.reference is None:
             self._peak = max(self.level, self._peak * self._decay)
-            self._perc_peak = max(float(P.max()) if P.size else 0.0, self._perc_peak * self._decay)
+            self._perc_peak = max(self.percussive_level, self._perc_peak * self._decay)
             peak, perc_peak = self._peak, self._perc_peak
         else:
             peak, perc_peak = self.reference
