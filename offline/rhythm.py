@@ -844,7 +844,10 @@ def beat_confidence(D: np.ndarray, fps: float, *, repeats: int = 2) -> float:
             values.append(0.0)
             continue
         top = int(min(x.size - 1, repeats * lags[-1]))
-        r = np.array([float(np.dot(x[:-lag], x[lag:])) for lag in range(1, top + 1)]) / den
+        # r[lag - 1] = x[:-lag] . x[lag:] for lag = 1..top (one FFT, not top dot products)
+        size = 1 << int(np.ceil(np.log2(x.size + top + 1)))
+        spec = np.fft.rfft(x, size)
+        r = np.fft.irfft(spec * np.conj(spec), size)[1 : top + 1] / den
         at = r[lags - 1]
         if repeats == 2:
             at = 0.5 * (at + r[np.minimum(2 * lags, top) - 1])
