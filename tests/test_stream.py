@@ -369,6 +369,9 @@ def test_a_metrical_relative_needs_more_estimates_for_it_than_against_it(
     calls = []
 
     def estimate(D: np.ndarray, **_: float) -> rhythm.TempoEstimate:
+        if D.size > round(beats_module.WINDOW_S * fps):
+            # the long history's estimate (test_the_metrical_level_is_the_minutes) has no say
+            raise ParameterError("not in this test")
         p = period * pattern[len(calls) % len(pattern)] if not tr.free else period
         calls.append(p)
         return rhythm.TempoEstimate(p, 0.0, 60.0 * fps / p)
@@ -385,6 +388,69 @@ def test_a_metrical_relative_needs_more_estimates_for_it_than_against_it(
         tr.push(1.0 if frame % 40 == 0 else 0.0, 0.5)
         frame += 1
     assert (tr.period == pytest.approx(2 * period)) is flips
+
+
+@pytest.mark.parametrize(("long_reads", "ends_at"), [(1, 1), (2, 2)])
+def test_the_metrical_level_is_the_minutes(
+    monkeypatch: pytest.MonkeyPatch, long_reads: int, ends_at: int
+) -> None:
+    """The 8 s estimates read a fast groove at its half tempo one time in two (synthetic
+    rock at 160-190 BPM), which a leaky count never settles. Estimates over the long
+    history decide the level whenever the short ones are in doubt: reading the beat, they
+    take the tracker there from half tempo; reading the half, they keep it there however
+    often the short ones say otherwise."""
+    from realtime_dance.stream import beats as beats_module
+
+    fps, period = 100.0, 36.0  # 167 BPM
+    short = round(beats_module.WINDOW_S * fps)
+    calls = {"short": 0, "long": 0}
+
+    def estimate(D: np.ndarray, **_: float) -> rhythm.TempoEstimate:
+        if D.size > short:
+            calls["long"] += 1
+            p = period * long_reads
+        else:
+            calls["short"] += 1
+            p = period * (1 + calls["short"] % 2) if long_reads == 1 else period
+        return rhythm.TempoEstimate(p, 0.0, 60.0 * fps / p)
+
+    monkeypatch.setattr(beats_module, "estimate_tempo", estimate)
+    tr = OnlineBeatTracker(fps)
+    tr.period = 2 * period  # read at half tempo in the free bars
+    frame = 0
+    while frame < 60 * fps:
+        tr.push(1.0 if frame % 36 == 0 else 0.0, 0.5)
+        if tr.free:
+            tr.period = 2 * period
+        frame += 1
+    assert calls["long"] >= 3
+    assert tr.period == pytest.approx(ends_at * period, rel=0.06)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_tracker_follows_a_player_whose_tempo_drifts(seed: int) -> None:
+    """A player without a click: each beat interval drifts by up to 5 % along a random
+    curve (knots every 7 beats), the beats louder than the eighths between them. The last
+    beats are re-placed in hindsight by the offline tracker's path through them, so the
+    grid follows the onsets; greedily, each beat against the one before, a phase error
+    was never paid back and 25-51 % of the beats after 15 s were within 3 frames."""
+    fps = 100.0
+    rng = np.random.default_rng(seed)
+    k = np.arange(200)
+    rate = np.interp(k, np.linspace(0, 200, 30), 1.0 + 0.05 * rng.uniform(-1.0, 1.0, 30))
+    onsets = np.cumsum(60.0 * rate) + 100.0  # [frames], about 100 BPM
+    env = np.zeros(int(onsets[-1]) + 200)
+    env[np.round(onsets).astype(int)] = 1.0
+    env[np.round(onsets[:-1] + np.diff(onsets) / 2).astype(int)] = 0.4
+    tr = OnlineBeatTracker(fps, latency_s=0.07)
+    beats = [b for d in env if (b := tr.push(float(d), 0.5)) is not None]
+    t = np.array([b.t_s for b in beats]) * fps
+    t = t[t > 15.0 * fps]
+    err = np.min(np.abs(t[:, None] - onsets[None, :]), axis=1)
+    assert t.size > 100
+    assert np.mean(err <= 3.0) >= 0.8
+    assert tr.hindsight_frames > 0
+    assert all(b.t_s - b.emitted_at_s >= MIN_LEAD_S - 1e-9 for b in beats)
 
 
 @pytest.mark.parametrize(("bpm", "style"), [(100, "four"), (140, "rock")])

@@ -15,14 +15,21 @@ one, two, ... :data:`COMB_BEATS` periods earlier (weights decaying by :data:`COM
 per period), and the candidate scores that sum less the penalty of the offline tracker,
 ``TIGHTNESS * log((c - last) / period)^2`` (:func:`offline.rhythm.track_beats_frames`).
 With no previous beat (at the start, after a silence, after a tempo change) only the
-comb decides, over one period from the earliest publishable time.
+comb decides, over one period from the earliest publishable time. Before each prediction
+the last :data:`HINDSIGHT_BEATS` beats of the grid are re-placed by the offline tracker's
+dynamic programme (:meth:`OnlineBeatTracker._hindsight`), and the newest one moves to where
+that path puts it: a greedy prediction, each beat paying the continuity penalty against
+the one before, cannot take back a phase error, while the path through eight beats pays
+it once against the onsets of all of them. This is what lets the grid follow a player.
 
 Stability rules, so that the grid neither wobbles nor flips: an estimate within 5% of the
 current period nudges it (a quarter of the way); a different tempo is taken after
 :data:`CHANGE_AFTER` more estimates for it than against it (a leaky count: an estimate of
 another tempo, or of the current one, takes one off); a metrical relative (twice, half,
 1.5x or 2/3 the period), which the estimator may prefer for a moment on a fill, only after
-:data:`FLIP_AFTER` more for it than against it (8 s or more). A stretch of
+:data:`FLIP_AFTER` more for it than against it (8 s or more). Where the estimates disagree
+about the metrical level (:data:`LEVEL_DOUBT`), the offline estimator is also run over the
+whole long history (:meth:`OnlineBeatTracker._update_level`), and its level prevails. A stretch of
 :data:`SILENCE_S` below :data:`SILENCE_LEVEL` stops the beats; they resume, re-anchored,
 after :data:`RELOCK_S` of sound.
 
@@ -160,6 +167,22 @@ small leanings walked the grid: Let's Go Fishin' (177 BPM) drifted 0.1 s early o
 reach). Tried and not kept: the local period nudging the tempo (the reference pieces' mean
 F -0.004 to -0.014), its continuity term a quarter as strong (-0.08: a syncopation pulled
 the grid), twice or four times as strong (the wander at 0.71-1.00, 0.54-0.63)."""
+LEVEL_EVERY_S: float = 4.0
+"""Interval between estimates of the metrical level over the long history [s]
+(:meth:`OnlineBeatTracker._update_level`)..."""
+LEVEL_MIN_S: float = 16.0
+"""... once this much sound has been heard [s], over at most :data:`LONG_S` of it; ..."""
+LEVEL_AFTER: int = 2
+"""... a metrical relative of the current tempo that they read is taken after this many
+more of them for it than against it (a leaky count)."""
+LEVEL_DOUBT: float = 0.2
+"""They are made while at least this share of the recent tempo estimates
+(:attr:`OnlineBeatTracker.recent_periods`) read a metrical relative of the current tempo,
+or the last of them did."""
+HINDSIGHT_BEATS: int = 8
+"""Beats of the grid the offline tracker's path re-places before each prediction
+(:meth:`OnlineBeatTracker._hindsight`). Measured (ten reference pieces, mean online F):
+5 beats 0.980, 8 0.985, 12 0.986; the jitter and +-3 % wander cases the same at 8 and 12."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
 QUIET_PERIODS: float = 1.5
@@ -213,9 +236,12 @@ class Beat:
         return 60.0 / self.period_s
 
 
+_RELATIVE_LOGS = np.log([2.0, 1.5, 4.0 / 3.0])
+
+
 def _relative(ratio: float) -> bool:
     """Whether two periods are metrical relatives (x2, x3/2, x4/3 and inverses) within 6%."""
-    return any(abs(np.log(ratio / r)) < 0.06 for r in (2.0, 0.5, 1.5, 2.0 / 3.0, 4.0 / 3.0, 0.75))
+    return bool(np.min(np.abs(abs(np.log(ratio)) - _RELATIVE_LOGS)) < 0.06)
 
 
 class OnlineBeatTracker:
@@ -253,6 +279,8 @@ class OnlineBeatTracker:
         self._min_tempo = round(MIN_TEMPO_S * fps)
         self._silence = round(SILENCE_S * fps)
         self._relock = round(RELOCK_S * fps)
+        self._level_every = max(1, round(LEVEL_EVERY_S * fps))
+        self._level_min = round(LEVEL_MIN_S * fps)
         self.reset()
 
     def reset(self) -> None:
@@ -264,6 +292,9 @@ class OnlineBeatTracker:
         self._cand_count = 0
         self.last_beat: float | None = None  # [frames]
         self.next_beat: float | None = None  # [frames], published, not yet reached
+        self._grid: deque[float] = deque(maxlen=HINDSIGHT_BEATS)  # [frames] the last beats
+        self.hindsight_frames = 0.0  # total |correction| [frames]
+        self._new_grid = False  # a new tempo was taken: start a new grid at the next beat
         self._quiet = 0
         self._active = 0  # frames of sound since the last silence
         # the last tempo estimates [frames], for realtime_dance.stream.analysis.Steadiness
@@ -285,6 +316,11 @@ class OnlineBeatTracker:
         self.quiet_beats = 0  # beats kept on the grid but not published (no onsets)
         self.skipped_beats = 0  # beats on the grid too close to publish in time
         self.local_period: float | None = None  # [frames] of the last prediction's comb
+        self.long_period: float | None = None  # [frames] the last estimate over LONG_S
+        self._level_cand: float | None = None  # [frames] a relative the long estimates read
+        self._level_count = 0
+        self.level_changes = 0
+        self.level_estimates = 0
 
     # -- envelope history -------------------------------------------------------------
     def _history(self, n: int) -> np.ndarray:
@@ -338,6 +374,7 @@ class OnlineBeatTracker:
                 self.last_beat = None
                 self.next_beat = None
                 self.recent_periods.clear()
+                self.long_period, self._level_cand, self._level_count = None, None, 0
                 return None
         else:
             self._quiet = 0
@@ -348,6 +385,13 @@ class OnlineBeatTracker:
         every = self._tempo_every if self.period is not None else self._first_every
         if self._active >= self._min_tempo and self._active % every == 0:
             self._update_tempo()
+        if (
+            self.period is not None
+            and self._active >= self._level_min
+            and self._active % self._level_every == 0
+            and self._in_doubt()
+        ):
+            self._update_level()
         if self.period is None or self._active < min(self._relock, self._min_tempo):
             return None
         return self._maybe_publish()
@@ -406,10 +450,76 @@ class OnlineBeatTracker:
         else:
             self._cand, self._cand_count = est, 1
         # in the first bars a metrical relative is just another tempo: more music decides
-        needed = FLIP_AFTER if _relative(ratio) and not self.free else CHANGE_AFTER
+        relative = _relative(ratio) and not self.free
+        if relative and self.long_period is not None:
+            if abs(np.log(est / self.long_period)) >= SAME_TEMPO:
+                return  # the minute reads another level (:meth:`_update_level` decides)
+        needed = FLIP_AFTER if relative else CHANGE_AFTER
         if self._cand_count >= needed:
+            if abs(np.log(est / self.period)) > SEARCH / 2:
+                # a new tempo, not a metrical relative: the old grid's phase says little
+                self._new_grid = not _relative(ratio)
+                self._grid.clear()
             self.period, self._cand, self._cand_count = est, None, 0
             self._votes[:] = 0
+
+    def _in_doubt(self) -> bool:
+        """Whether the metrical level is in question (:data:`LEVEL_DOUBT`)."""
+        assert self.period is not None
+        if self._level_count > 0 or (
+            self.long_period is not None
+            and abs(np.log(self.long_period / self.period)) >= SAME_TEMPO
+        ):
+            return True
+        p = np.asarray(self.recent_periods, dtype=np.float64)
+        if p.size == 0:
+            return False
+        r = np.abs(np.log(p / self.period))
+        relative = np.min(np.abs(r[:, None] - _RELATIVE_LOGS[None, :]), axis=1) < 0.06
+        return bool(np.mean(relative) >= LEVEL_DOUBT)
+
+    def _update_level(self) -> None:
+        """The metrical level of the last :data:`LONG_S`, as the offline tracker reads it.
+
+        :func:`offline.rhythm.estimate_tempo` over the long history: an 8 s window reads a
+        fast groove (rock at 160-190 BPM) at its half tempo in a third to a half of its
+        estimates, and the 60 s window in about one in ten. A metrical relative of the
+        current tempo (:func:`_relative`) read :data:`LEVEL_AFTER` more times than the
+        current one is taken; while the last long estimate reads the current level, the
+        short estimates cannot flip it (:meth:`_update_tempo`). A long estimate of
+        another tempo altogether (the minute holds a tempo change) has no say.
+        """
+        assert self.period is not None
+        n = min(self._w, self._active, self.n_frames)
+        try:
+            estimate = estimate_tempo(
+                self._history(n), fps=self.fps, bpm_min=self.bpm_min, bpm_max=self.bpm_max
+            )
+        except ParameterError:
+            return
+        self.level_estimates += 1
+        est = estimate.period_frames
+        ratio = est / self.period
+        if abs(np.log(ratio)) < SAME_TEMPO:
+            self.long_period = est
+            self._level_count = max(0, self._level_count - 1)
+            return
+        if not _relative(ratio):
+            self.long_period = None
+            return
+        self.long_period = est
+        if self._level_cand is not None and abs(np.log(est / self._level_cand)) < SAME_TEMPO:
+            self._level_count += 1
+        elif self._level_count > 1:
+            self._level_count -= 1
+        else:
+            self._level_cand, self._level_count = est, 1
+        if self._level_count >= LEVEL_AFTER:
+            self.period, self._level_cand, self._level_count = est, None, 0
+            self._cand, self._cand_count = None, 0
+            self._votes[:] = 0
+            self.level_changes += 1
+            self._grid.clear()
 
     def _lead_frames(self, period: float) -> float:
         # publish early enough that the whole search window is still ahead by the lead
@@ -422,6 +532,9 @@ class OnlineBeatTracker:
             if now < self.next_beat:
                 return None
             self.last_beat, self.next_beat = self.next_beat, None
+            self._grid.append(self.last_beat)
+        if self._new_grid and self.next_beat is None:
+            self.last_beat, self._new_grid = None, False  # a new grid from the next beat
         period = self.period
         lead = self._lead_frames(period)
         earliest = now + MIN_LEAD_S * self.fps
@@ -431,12 +544,21 @@ class OnlineBeatTracker:
             return None  # not yet time to plan the next beat
         x, first = self._envelope(period)
         if self.last_beat is not None:
+            corr, newest = self._hindsight(x, first, period)
+            if corr:
+                # the newest heard beat and every one placed after it move with it
+                for i in range(newest, len(self._grid)):
+                    self._grid[i] += corr
+                self.last_beat += corr
+                self.hindsight_frames += abs(corr)
             expected = self.last_beat + period
             shift = self._judge(x, first, expected, period)
             if shift:
                 # another grid has carried the onsets: move there
                 self.last_beat += shift * period
                 expected = self.last_beat + period
+                self._grid.clear()
+                self._grid.append(self.last_beat)
             if expected < earliest:
                 # too close to publish in time (the period has just shortened: a faster
                 # tempo taken between two beats): skip it rather than move the grid late
@@ -446,6 +568,7 @@ class OnlineBeatTracker:
                 self.skipped_beats += int(skip)
             lo, hi = expected - SEARCH * period, expected + SEARCH * period
         else:
+            self._grid.clear()
             lo, hi = earliest, earliest + period
             self._anchor_active = self._active
             self._votes[:] = 0
@@ -599,6 +722,52 @@ class OnlineBeatTracker:
             self.phase_switches += 1
             return shift
         return 0.0
+
+    def _hindsight(self, x: np.ndarray, first: int, period: float) -> tuple[float, int]:
+        """Where the offline tracker's path through the last beats puts the newest one.
+
+        The dynamic programme of :func:`offline.rhythm.track_beats_frames` (the salience
+        at each beat less ``TIGHTNESS * log(interval / P)^2``) over the last
+        :data:`HINDSIGHT_BEATS` beats of the grid, each beat free to move within
+        +-:data:`SEARCH` of where it was placed: the offset [frames] of the newest beat
+        whose whole window has been heard (at fast tempi the one before the last), and
+        its index in the grid: it and every beat placed after it move by that offset.
+
+        The greedy prediction (:meth:`_predict`) weighs the continuity penalty of one
+        interval against the comb's gain, so a phase error of a tenth of a beat or more,
+        which costs ``TIGHTNESS * log(0.9)^2 = 4.4`` to take back, stays; here it is paid
+        once against the salience of eight beats, as in the offline tracker. Measured
+        (mean online F): the ten reference pieces 0.980 -> 0.985 (harp_harmony 0.935 ->
+        0.957, tttheme2 0.968 -> 1.000), drum grooves on random tempo curves ("jitter",
+        knots 1.5 s apart, 2 % spread) 0.772 -> 0.988; the four real recordings against
+        the offline tracker's beats: Let's Go Fishin' 0.755 -> 0.945, Sugar Plum Fairy
+        0.550 -> 0.713, Brahms 0.278 -> 0.294, Vibe Ace 0.950. Two details matter: a gap
+        of several periods (a skipped beat) is priced against that many periods, and the
+        grid is forgotten when the tempo changes by more than a tenth.
+        """
+        if len(self._grid) < 3:
+            return 0.0, 0
+        g = np.asarray(self._grid, dtype=np.float64)
+        r = SEARCH * period
+        heard = np.flatnonzero((g - r >= first) & (g + r <= first + x.size - 1))
+        seen = g[heard]
+        if seen.size < 3:
+            return 0.0, 0
+        d = np.arange(-r, r + 0.25, 0.5)
+        emit = np.interp(seen[:, None] + d[None, :] - first, np.arange(x.size, dtype=np.float64), x)
+        step = d[None, :] - d[:, None]  # (previous offset, current offset)
+        score = emit[0]
+        for k in range(1, seen.size):
+            gap = seen[k] - seen[k - 1]
+            beats = max(1.0, float(np.round(gap / period)))  # a skipped beat between them
+            cost = TIGHTNESS * np.log(np.maximum(gap + step, 1e-9) / (beats * period)) ** 2
+            score = emit[k] + np.max(score[:, None] - cost, axis=0)
+        best = int(np.argmax(score))
+        if best in (0, d.size - 1):
+            # the path would go further than it may: the grid is off by more than SEARCH
+            # (a passage of off-beat stabs pulls it to the edge), not for this to mend
+            return 0.0, 0
+        return float(d[best]), int(heard[-1])
 
     def _risen(self) -> bool:
         """Whether the music has just grown (:data:`RISE_RATIO`): new instruments came in."""
