@@ -182,7 +182,12 @@ or the last of them did."""
 HINDSIGHT_BEATS: int = 8
 """Beats of the grid the offline tracker's path re-places before each prediction
 (:meth:`OnlineBeatTracker._hindsight`). Measured (ten reference pieces, mean online F):
-5 beats 0.980, 8 0.985, 12 0.986; the jitter and +-3 % wander cases the same at 8 and 12."""
+5 beats 0.980, 8 0.985, 12 0.986; the jitter and +-3 % wander cases the same at 8 and 12.
+Tried and not kept: half the offset (0.983, drum grooves on random tempo curves 0.99 ->
+0.95), an offset taken only where the path scores 0.5 more than with the beat left where
+it is (harp_harmony 0.957 -> 0.935), offsets of a frame or less ignored (0.935 again);
+the local periods (:data:`LOCAL_PERIOD`) are still needed: without them a wander of +-6 %
+over 15 s went 0.31-0.55 -> 0.12-0.27 (measured before the new grid after a tempo change)."""
 RELOCK_S: float = 1.5
 """Sound after a silence before beats resume [s]."""
 QUIET_PERIODS: float = 1.5
