@@ -29,8 +29,8 @@ another tempo, or of the current one, takes one off); a metrical relative (twice
 1.5x or 2/3 the period), which the estimator may prefer for a moment on a fill, only after
 :data:`FLIP_AFTER` more for it than against it (8 s or more). Where the estimates disagree
 about the metrical level (:data:`LEVEL_DOUBT`), the offline estimator is also run over the
-whole long history (:meth:`OnlineBeatTracker._update_level`), and its level prevails. A stretch of
-:data:`SILENCE_S` below :data:`SILENCE_LEVEL` stops the beats; they resume, re-anchored,
+whole long history (:meth:`OnlineBeatTracker._update_level`), and its level prevails. A
+stretch of :data:`SILENCE_S` below :data:`SILENCE_LEVEL` stops the beats; they resume, re-anchored,
 after :data:`RELOCK_S` of sound.
 
 The phase has a judge (:meth:`OnlineBeatTracker._judge`): once per beat the grid is
@@ -244,9 +244,16 @@ class Beat:
 _RELATIVE_LOGS = np.log([2.0, 1.5, 4.0 / 3.0])
 
 
+def _relatives(ratios: np.ndarray) -> np.ndarray:
+    """Whether each ratio of two periods is a metrical relative (x2, x3/2, x4/3 and
+    inverses) within 6%."""
+    r = np.abs(np.log(np.asarray(ratios, dtype=np.float64)))
+    return np.min(np.abs(r[..., None] - _RELATIVE_LOGS), axis=-1) < 0.06
+
+
 def _relative(ratio: float) -> bool:
-    """Whether two periods are metrical relatives (x2, x3/2, x4/3 and inverses) within 6%."""
-    return bool(np.min(np.abs(abs(np.log(ratio)) - _RELATIVE_LOGS)) < 0.06)
+    """:func:`_relatives` of one ratio."""
+    return bool(_relatives(np.asarray(ratio)))
 
 
 class OnlineBeatTracker:
@@ -325,7 +332,6 @@ class OnlineBeatTracker:
         self._level_cand: float | None = None  # [frames] a relative the long estimates read
         self._level_count = 0
         self.level_changes = 0
-        self.level_estimates = 0
 
     # -- envelope history -------------------------------------------------------------
     def _history(self, n: int) -> np.ndarray:
@@ -479,9 +485,7 @@ class OnlineBeatTracker:
         p = np.asarray(self.recent_periods, dtype=np.float64)
         if p.size == 0:
             return False
-        r = np.abs(np.log(p / self.period))
-        relative = np.min(np.abs(r[:, None] - _RELATIVE_LOGS[None, :]), axis=1) < 0.06
-        return bool(np.mean(relative) >= LEVEL_DOUBT)
+        return bool(np.mean(_relatives(p / self.period)) >= LEVEL_DOUBT)
 
     def _update_level(self) -> None:
         """The metrical level of the last :data:`LONG_S`, as the offline tracker reads it.
@@ -502,7 +506,6 @@ class OnlineBeatTracker:
             )
         except ParameterError:
             return
-        self.level_estimates += 1
         est = estimate.period_frames
         ratio = est / self.period
         if abs(np.log(ratio)) < SAME_TEMPO:
