@@ -33,6 +33,12 @@ dance against the 99th percentile of the source clips' at the same frame rate (c
 seam is more than 1.5x (or less than 1/1.5) that over the beat before (no check: a jolt a
 viewer sees; streamed seams from the events, offline ones where ``dance synth --report``
 starts a piece in another clip or elsewhere in the same one).
+(g) What the future is worth, per piece, over its first :data:`HEARD_S`: the online F of
+(a) beside the offline tracker's F twice, once knowing the whole file (``dance analyze``) and
+once knowing only the audio heard so far (:func:`heard_so_far`: ``analyze_signal`` of every
+prefix, every :data:`HEARD_STEP_S`, keeping the beats of its last step). Where the online
+tracker trails the whole-file tracker but not the one that has heard what it has, the gap
+is the future: an intro read one way until the band comes in and settles it.
 """
 
 from __future__ import annotations
@@ -53,7 +59,8 @@ from _common import fmt, lock_in_s, make_parser, print_header, require_dir, tabl
 
 from offline import metrics
 from offline.audio import load_audio
-from offline.music import analyze_music
+from offline.errors import AudioError, ParameterError
+from offline.music import analyze_music, analyze_signal
 
 ROOT = Path(__file__).resolve().parents[1]
 DANCE = [sys.executable, "-m", "realtime_dance"]
@@ -65,6 +72,31 @@ def _ref_beats(path: Path) -> np.ndarray:
 
 def read_events(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+HEARD_S = 30.0
+"""Audio the table of (g) covers, from the start of each piece [s] (intros)."""
+HEARD_STEP_S = 0.5
+"""Step between the prefixes :func:`heard_so_far` analyses [s]."""
+
+
+def heard_so_far(y: np.ndarray, sr: int, end_s: float = HEARD_S) -> np.ndarray:
+    """The offline tracker's beats [s] as it would place them knowing only the past.
+
+    ``analyze_signal`` of ``y[:t]`` for ``t = 2 s, 2.5 s, ... end_s`` (every
+    :data:`HEARD_STEP_S`), keeping of each prefix the beats in its last step: the beats
+    the whole-file tracker puts near "now" when "now" is the end of the file (the envelope
+    normalised and compressed by the prefix alone). Its F against the whole-file tracker's is
+    what knowing the future is worth to our own tracker.
+    """
+    out: list[float] = []
+    for t in np.arange(2.0, end_s + 1e-9, HEARD_STEP_S):
+        try:
+            b = analyze_signal(y[: int(t * sr)], sr=sr).beats_s
+        except (ParameterError, AudioError):  # too little sound for a tempo yet
+            continue
+        out += [float(x) for x in b if t - HEARD_STEP_S < x <= t]
+    return np.asarray(out, dtype=np.float64)
 
 
 def our_online(y: np.ndarray, sr: int) -> tuple[np.ndarray, float]:
@@ -91,6 +123,7 @@ def quality(
     side: dict[str, list[float]] = {}
     rows = []
     fs, errs, locks, leads_min, fs_off, locks_off = [], [], [], [], [], []
+    heard_rows = []
     pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     for path in pieces:
         ref = _ref_beats(path)
@@ -117,6 +150,7 @@ def quality(
         fs_off.append(f_off)
         locks_off.append(lock_off)
         side_rows.append(side_by_side(path, ref, beats, lead, madmom, side))
+        heard_rows.append(heard_row(path, ref, beats, off.beats_s))
         rows.append(
             [
                 path.stem,
@@ -225,12 +259,35 @@ def quality(
         " CPU madmom.\n"
     )
     med = {k: float(np.nanmedian(side[k])) if side.get(k) else float("nan") for k in side}
+    print(f"(g) The first {HEARD_S:.0f} s of each piece: what knowing the future is worth")
+    print(
+        table(
+            ["piece", "online F", "offline F, heard so far", "offline F, whole file"],
+            heard_rows,
+        )
+    )
+    print(
+        f"F: mir_eval (70 ms) of the beats and annotations up to {HEARD_S - 1:.0f} s, the first"
+        " 5 s trimmed. heard so far: the offline tracker\n"
+        f"  on every prefix of the audio ({HEARD_STEP_S} s steps), the beats of each prefix's"
+        " last step (heard_so_far).\n"
+    )
     print(
         f"median lock-in: ours {fmt(med.get('lock', float('nan')), '.2f')} s from the file"
         f" start, {fmt(med.get('lock_snd', float('nan')), '.2f')} s from the first sound;"
         f" madmom online {fmt(med.get('mlock', float('nan')), '.2f')} s,"
         f" {fmt(med.get('mlock_snd', float('nan')), '.2f')} s\n"
     )
+
+
+def heard_row(path: Path, ref: np.ndarray, online: np.ndarray, whole: np.ndarray) -> list[str]:
+    """One row of (g): F of the online, heard-so-far and whole-file beats over the intro."""
+    y, sr = load_audio(path)
+    end = HEARD_S - 1.0  # the last step's beats may still be missing: leave a second
+    cut = lambda b: np.asarray(b, dtype=np.float64)[np.asarray(b) <= end]  # noqa: E731
+    ref_c = cut(ref)
+    scores = [_common.beat_scores(ref_c, cut(b))["F"] for b in (online, heard_so_far(y, sr), whole)]
+    return [path.stem, *(fmt(f) for f in scores)]
 
 
 def side_by_side(
