@@ -378,11 +378,15 @@ INTRO_BPMS = (100.0, 128.0, 150.0)
 BREAK_BPMS = (100.0, 140.0)
 PLAIN_BPMS = (60.0, 80.0, 100.0, 140.0, 170.0, 200.0)
 LONG_INTRO_S = 15.0
+"""Length of the long off-beat intros [s]: longer than the online tracker's free bars."""
 WANDER_BPMS = (96.0, 128.0)
 """Drum grooves whose tempo wanders (:func:`offline.signals.wander_tempo`) ..."""
 WANDER = (0.03, 20.0)
 """... by +-3 % over 20 s: a band without a click."""
-"""Length of the long off-beat intros [s]: longer than the online tracker's free bars."""
+DEMBOW_BPMS = (90.0, 100.0, 110.0)
+"""Dembow grooves (the snare, louder than the kick, a sixteenth before it), ..."""
+DEMBOW_S = 40.0
+"""... this long [s]."""
 SYNTH_S = 30.0
 """Length of the swung and plain cases [s]; the intro and break cases are 25-39 s."""
 
@@ -410,7 +414,8 @@ def synthetic_cases(seed: int = 20261217) -> Any:
     """The synthetic table's pieces, one at a time (each 25-44 s), each from its own seed.
 
     "long intro" is an off-beat intro of :data:`LONG_INTRO_S`, longer than the online
-    tracker's free bars; "wander", a drum groove whose tempo wanders (:data:`WANDER`)."""
+    tracker's free bars; "wander", a drum groove whose tempo wanders (:data:`WANDER`);
+    "dembow", a groove whose loudest onset is a sixteenth before the beat."""
     import numpy as np
 
     from offline import signals
@@ -454,6 +459,10 @@ def synthetic_cases(seed: int = 20261217) -> Any:
             y, beats = signals.wander_tempo(y, beats, sr=SYNTH_SR, depth=depth, cycle_s=cycle_s)
             name = f"wander {style} @ {bpm:.0f}"
             yield SyntheticCase(name, "plain", bpm, y, beats)
+    for bpm in DEMBOW_BPMS:
+        y, beats = signals.drum_pattern(bpm, DEMBOW_S, sr=SYNTH_SR, style="dembow", rng=rng(i))
+        i += 1
+        yield SyntheticCase(f"dembow @ {bpm:.0f}", "plain", bpm, y, beats)
 
 
 def synthetic_scores(case: SyntheticCase, est: Any) -> dict[str, float]:

@@ -19,7 +19,7 @@ first 5 s trimmed), lock-in, the median signed error of the beats, and the analy
 per second of audio of both (ours: ``StreamAnalyzer(sr).push(y)`` over the whole file
 in-process; madmom: RNN + DBN online), with the ratio.
 (e) Synthetic hard cases from :mod:`offline.signals` (swung bands, off-beat intros, a
-break with a pickup, plain drums at 60-200 BPM): our StreamAnalyzer in-process and madmom
+break with a pickup, plain drums at 60-200 BPM, dembow): our StreamAnalyzer in-process and madmom
 online side by side.
 (f) Phrases (issue 13), per piece, with the default library and with the salsa clips: the
 dance as drawn, recorded by ``dance play --fast --bvh``, against the offline dance of the

@@ -62,6 +62,14 @@ DRUM_STYLES: dict[str, dict[str, tuple[float, ...]]] = {
         "snare": (2.0,),
         "hat": (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5),
     },
+    # Dembow (reggaeton, dancehall): a kick on every beat under a snare on the "a" of 1 and
+    # 3 and the "and" of 2 and 4, the snare the louder onset: a tracker that follows the
+    # loudest onsets sits a sixteenth early.
+    "dembow": {
+        "kick": (0.0, 1.0, 2.0, 3.0),
+        "snare": (0.75, 1.5, 2.75, 3.5),
+        "hat": (),
+    },
     # Swung eighths: the off-beat hat falls two thirds of the way through the beat.
     "shuffle": {
         "kick": (0.0, 2.0),
@@ -475,7 +483,7 @@ def drum_pattern(
         Sample rate [Hz].
     phase_s : float in [0, duration_s)
         Time of the first downbeat [s]; bars start every ``4 * 60 / bpm`` s after it.
-    style : {'rock', 'four', 'half', 'shuffle'}
+    style : {'rock', 'four', 'half', 'dembow', 'shuffle'}
         The pattern, see :data:`DRUM_STYLES` for each instrument's onsets in beats.
     swing : float in [0.5, 0.75] [fraction of a beat]
         Where the off-beat eighth falls within its beat; 0.5 (the default) is straight

@@ -466,6 +466,19 @@ def test_tracker_follows_a_tempo_that_wanders(bpm: int, style: str) -> None:
     assert f >= 0.95
 
 
+def test_a_grid_a_sixteenth_off_is_left() -> None:
+    """Dembow: a kick on every beat, the louder snare a sixteenth before beats 2 and 4 (and
+    on the "and" of 2 and 4). The first grid lands on the snare; the judge weighs the grids
+    a quarter beat away too, and moves onto the kicks after the free bars. Weighing only the
+    half-beat grid, it stayed a sixteenth early to the end (F 0.000 after 20 s)."""
+    y, truth = drum_pattern(100, 40.0, sr=SR, style="dembow", rng=np.random.default_rng(100))
+    an = StreamAnalyzer(SR)
+    t = np.array([x.t_s for x in an.push(y)])
+    f, _, _ = hit_f_measure(truth[truth > 20.0], t[t > 20.0])
+    assert f >= 0.95
+    assert an.tracker.phase_switches >= 1
+
+
 def test_tracker_does_not_flip_metrical_level() -> None:
     """A 60 s groove: the published period never jumps to twice or half itself."""
     y, _ = drum_pattern(96, 60.0, sr=SR, phase_s=0.2, style="half", rng=np.random.default_rng(9))

@@ -35,7 +35,8 @@ after :data:`RELOCK_S` of sound.
 
 The phase has a judge (:meth:`OnlineBeatTracker._judge`): once per beat the grid is
 compared with the grids a half (and, in swung time, a third) of a beat away, on the
-pulse-train cross-correlation of the last bars (swung beats scored with
+pulse-train cross-correlation of the last bars (a quarter of a beat away too, where a loud
+sixteenth took the first grid; swung beats scored with
 :func:`offline.rhythm.swing_support`) and on the same over the last minute
 (:func:`offline.rhythm.pulse_train_means`, the offline estimator's cross-correlation).
 During the first :data:`FREE_S` of sound the grid follows the recent bars (a first grid is
@@ -103,9 +104,10 @@ SILENCE_S: float = 1.0
 """Silence that stops the beats [s]."""
 FREE_S: float = 10.0
 """Sound after a (re-)anchor during which tempo and phase are re-decided freely [s]."""
-JUDGE_OFFSETS: tuple[float, ...] = (0.5, 1.0 / 3.0, 2.0 / 3.0)
+JUDGE_OFFSETS: tuple[float, ...] = (0.5, 0.25, 0.75, 1.0 / 3.0, 2.0 / 3.0)
 """Grids the judge weighs against the current one [fractions of a beat later]; the thirds
-only in swung time, where a grid may sit on the swung eighths."""
+only in swung time, where a grid may sit on the swung eighths, the halves and quarters
+only in straight time (the quarters after :data:`FREE_S`, :data:`QUARTER_AFTER`)."""
 JUDGE_LOCAL: float = 0.06
 """Each other grid is scored at its best within this fraction of a beat."""
 SWING_VOTES: int = 8
@@ -149,6 +151,17 @@ JUDGE_RATIO: float = 1.15
 """After :data:`FREE_S`, another grid's comb must beat the current one's by this ratio..."""
 JUDGE_AFTER: int = 2
 """...on this many beats in a row, and lead the comb over :data:`LONG_S` too."""
+QUARTER_AFTER: int = 4
+"""The same for the grids a quarter of a beat away (:data:`JUDGE_OFFSETS`), which are not
+weighed during :data:`FREE_S`. A grid that the first comb put on a loud sixteenth (the
+snare of a dembow groove, on the "a" before the kick) was never left: the half-beat grid
+misses the kicks too, and the hindsight may move a beat only 0.2 of a period
+(:data:`SEARCH`). On synthetic dembow at 90 and 100 BPM (40 s): online F 0.000 -> 0.80 /
+0.71 (on the beat from 13 / 16 s; the offline tracker 1.000). With 2 beats, as for the
+half-beat grid, and in the free bars too: 0.80 / 0.83, but the four real recordings went
+0.704 -> 0.684 against the offline tracker (a grid a quarter beat off for 6 s of Let's Go
+Fishin', Vibe Ace's first bars re-decided five times); with 4 beats and not in the free
+bars they are unchanged, as are the ten reference pieces and every synthetic case."""
 AGREE_ESTIMATES: int = 64
 """Tempo estimates kept for :attr:`OnlineBeatTracker.recent_periods` (16 s of them)."""
 LOCAL_PERIOD: float = 0.06
@@ -316,6 +329,9 @@ class OnlineBeatTracker:
         self.phase_switches = 0
         self._votes = np.zeros(len(JUDGE_OFFSETS), dtype=np.int64)  # beats in a row won
         self._offsets = np.asarray(JUDGE_OFFSETS, dtype=np.float64)
+        # the grids weighed in straight time: the halves and quarters of a beat
+        self._straight = np.isclose((4.0 * self._offsets) % 1.0, 0.0)
+        self._quarter = self._straight & ~np.isclose((2.0 * self._offsets) % 1.0, 0.0)
         self._anchor_active = 0  # self._active at the last re-anchor
         self.swing: float | None = None  # the swing fraction, once sustained (SWING_VOTES)
         self._swing_votes = 0
@@ -677,7 +693,8 @@ class OnlineBeatTracker:
 
         The short comb of :meth:`_comb` (the last bars) at the expected beat (best within
         +-:data:`SEARCH`) against the same at the grids :data:`JUDGE_OFFSETS` later (best
-        within +-:data:`JUDGE_LOCAL`; the thirds only in swung time), and the long comb:
+        within +-:data:`JUDGE_LOCAL`; the thirds only in swung time, the quarters only
+        after the free bars and on :data:`QUARTER_AFTER` beats), and the long comb:
         :func:`offline.rhythm.pulse_train_means` over all of :data:`LONG_S` at each
         grid, every beat alike. While :attr:`free` the best grid wins the short comb
         (its newest beats weighted more, :data:`FREE_DECAY`) by :data:`FREE_RATIO` on the
@@ -712,7 +729,9 @@ class OnlineBeatTracker:
         ours = max(float(comb[0]), 1e-9)
         ratio = comb[1:] / ours
         if self.swing is None:
-            ratio = np.where(np.isclose(self._offsets, 0.5), ratio, 0.0)
+            ratio = np.where(self._straight, ratio, 0.0)
+        if free:
+            ratio = np.where(self._quarter, 0.0, ratio)
         best = int(np.argmax(ratio))
         needed_ratio = FREE_RATIO if free else JUDGE_RATIO
         won = ratio > needed_ratio
@@ -723,7 +742,8 @@ class OnlineBeatTracker:
             need = min(FREE_AFTER, int(np.ceil(FREE_EVIDENCE_S * self.fps / period)))
             take = bool(self._votes[best] >= need or self._risen())
         else:
-            take = bool(self._votes[best] >= JUDGE_AFTER and (intro or long[1 + best] > long[0]))
+            after = QUARTER_AFTER if self._quarter[best] else JUDGE_AFTER
+            take = bool(self._votes[best] >= after and (intro or long[1 + best] > long[0]))
         if take:
             shift = float(self._offsets[best])
             self._votes[:] = 0
