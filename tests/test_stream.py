@@ -623,6 +623,24 @@ def test_tracker_keeps_publishing_through_a_break_of_pads() -> None:
     assert an.tracker.quiet_beats == 0
 
 
+def test_the_band_coming_back_after_a_stop_is_danced() -> None:
+    """A stop-time break: at 180 BPM the band stops dead for two beats and comes back on
+    the beat. The beat after its return is planned in the silence (0.32 s ahead), held as
+    quiet, and published late, once the return is heard, still at least MIN_LEAD_S ahead;
+    before, it was dropped."""
+    y, truth = drum_pattern(180, 30.0, sr=SR, style="rock", rng=np.random.default_rng(180))
+    k = int(np.searchsorted(truth, 15.0))
+    y = y.copy()
+    y[int((truth[k] - 0.01) * SR) : int((truth[k + 2] - 0.01) * SR)] = 0.0
+    an = StreamAnalyzer(SR)
+    beats = an.push(y)
+    t = np.array([b.t_s for b in beats])
+    back = truth[k + 2 : k + 5]
+    assert np.all(np.min(np.abs(back[:, None] - t[None, :]), axis=1) <= 0.05)
+    assert an.tracker.late_beats >= 1
+    assert all(b.t_s - b.emitted_at_s >= MIN_LEAD_S - 1e-9 for b in beats)
+
+
 def test_tracker_rejects_bad_parameters() -> None:
     with pytest.raises(ParameterError):
         OnlineBeatTracker(0.0)

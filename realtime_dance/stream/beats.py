@@ -342,6 +342,9 @@ class OnlineBeatTracker:
         self._last_level = 0.0  # the same for the beat before
         self._falls = 0  # beats in a row whose loudest frame fell by FALL_DB
         self.quiet_beats = 0  # beats kept on the grid but not published (no onsets)
+        self.late_beats = 0  # of those, published later: the music came back in time
+        # a quiet beat: when [frames], when planned [frames], whether it starts a grid
+        self._held: tuple[float, float, bool] | None = None
         self.skipped_beats = 0  # beats on the grid too close to publish in time
         self.local_period: float | None = None  # [frames] of the last prediction's comb
         self.long_period: float | None = None  # [frames] the last estimate over LONG_S
@@ -554,8 +557,9 @@ class OnlineBeatTracker:
         now = self.now_frames
         if self.next_beat is not None:
             if now < self.next_beat:
-                return None
+                return self._release_held(now)
             self.last_beat, self.next_beat = self.next_beat, None
+            self._held = None
             self._grid.append(self.last_beat)
         if self._new_grid and self.next_beat is None:
             self.last_beat, self._new_grid = None, False  # a new grid from the next beat
@@ -601,9 +605,14 @@ class OnlineBeatTracker:
         beat = self._predict(x, first, lo, hi, period)
         reanchored = self.last_beat is None
         self.next_beat = beat
+        self._held = None
         if self._quiet_grid(period):
             self.quiet_beats += 1
+            self._held = (beat, now, reanchored)
             return None
+        return self._publish(beat, now, period, reanchored)
+
+    def _publish(self, beat: float, now: float, period: float, reanchored: bool) -> Beat:
         self.n_beats += 1
         return Beat(
             beat / self.fps,
@@ -613,6 +622,30 @@ class OnlineBeatTracker:
             self.n_beats - 1,
             reanchored,
         )
+
+    def _release_held(self, now: float) -> Beat | None:
+        """A quiet beat (:meth:`_quiet_grid`) published late, where the music came back.
+
+        A stop-time break (the band silent for half a second, then back on the beat) has
+        the beat after it planned in the silence; it is held, and published as soon as an
+        onset is heard (:data:`QUIET_RATIO` of the typical beat's) while it is still
+        :data:`MIN_LEAD_S` ahead. Without it the dancer missed the band's return
+        (coconut_run2 at 16.33 s).
+        """
+        if self._held is None or self.period is None:
+            return None
+        beat, planned, reanchored = self._held
+        if beat != self.next_beat or now > beat - MIN_LEAD_S * self.fps:
+            self._held = None  # too late to publish: it stays a quiet beat
+            return None
+        have = min(self._active, self.n_frames)
+        heard = self._history(max(1, min(have, round(now - planned) + 1)))
+        m = min(self._n_peaks, PEAK_BEATS)
+        if float(heard.max()) < QUIET_RATIO * float(np.median(self._peaks[:m])):
+            return None
+        self._held = None
+        self.late_beats += 1
+        return self._publish(beat, now, self.period, reanchored)
 
     def _quiet_grid(self, period: float) -> bool:
         """Whether the music has no onsets left to carry the next beat.
@@ -627,7 +660,8 @@ class OnlineBeatTracker:
         two to eight beats in which there is nothing to dance to; the offline tracker
         trims its beats to the onsets in the same way
         (:func:`offline.rhythm.track_beats_frames`). A breakdown of pads has as few
-        onsets but holds its level, and keeps its beats.
+        onsets but holds its level, and keeps its beats. A beat held so is still published
+        if the music comes back while it is :data:`MIN_LEAD_S` ahead (:meth:`_release_held`).
 
         Measured on the ten reference pieces: the beats published after the last
         annotated one went from 3-7 to 1-5 per piece (several pieces end on a hit a beat
