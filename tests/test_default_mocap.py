@@ -79,4 +79,15 @@ def test_the_shipped_clips_are_what_the_script_writes(tmp_path: Path) -> None:
     )
     assert r.returncode == 0, r.stderr
     for p in sorted(MOCAP.iterdir()):
-        assert (tmp_path / p.name).read_bytes() == p.read_bytes(), p.name
+        fresh, shipped = (tmp_path / p.name).read_text(), p.read_text()
+        if not p.name.endswith(".bvh"):
+            assert fresh == shipped, p.name
+            continue
+        # the hierarchy, frame count and rate exactly; the channel values to the last digit
+        # written (numpy releases round an Euler angle's last digit differently now and then)
+        head_f, _, body_f = fresh.partition("Frame Time:")
+        head_s, _, body_s = shipped.partition("Frame Time:")
+        assert head_f == head_s, p.name
+        a, b = (np.array(t.split(), dtype=np.float64) for t in (body_f, body_s))
+        assert a.shape == b.shape, p.name
+        np.testing.assert_allclose(a, b, rtol=0.0, atol=1.5e-4, err_msg=p.name)
