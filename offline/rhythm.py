@@ -157,6 +157,12 @@ def percussive_flux(
     with the tonal component alone three pieces are tracked on the off-beat; with this
     term they are not.
 
+    The kick's band (below C3) is not in the envelope. Tried: its flux (30-130 Hz, a
+    2048-point STFT) added with weight 1 fixed dembow grooves read at 4/3 of their tempo
+    (synthetic, 90 and 110 BPM: F 0.28 -> 1.00) and left the ten pieces as they were, but
+    with weight 1.25 a swung 135 BPM piece with its bass on 1 and 3 (slow_neasy_redfarn)
+    fell to half tempo: not kept (``benchmarks/README.md``, session 20).
+
     Parameters
     ----------
     y : np.ndarray [shape=(n_samples,)]
