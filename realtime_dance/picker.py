@@ -177,9 +177,21 @@ MIN_RUN_BEATS: int = 4
 """A run is not left for an intensity change, or to leave half time, before it has played
 this many beats."""
 RUNWAY_KEYS: int = 8
-"""A jump prefers a node with at least this many key-poses left in its clip ..."""
-RUNWAY_COST: float = 0.3
-"""... costing this much more for a node with none left (linearly in between)."""
+"""A jump prefers a node with at least this many key-poses it can play on to in its clip
+before the clip ends or reaches one played in the last :data:`REPEAT_S`
+(:meth:`Picker._fresh_left`) ..."""
+RUNWAY_COST: float = 0.15
+"""... costing this much more for a node with none (linearly in between). Counting the
+key-poses left in the clip alone, a jump landed just before a stretch the dancer had played
+seconds earlier, and the repeat rule ended the run there: on coconut_run2 (180 BPM) "repeat"
+was the commonest reason to leave a phrase, and it jumped on 26 % of the beats, median run 3
+beats. Counting only the fresh ones (``dance play --fast``, the ten annotated pieces, drawn
+motion): default library jumps per beat 19.0 % -> 17.8 % in the mean (coconut_run2 26 -> 23 %),
+median runs 5.0 -> 5.2 beats (coconut_run2 3 -> 4), alignment 0.946 / 0.945 -> 0.945 / 0.945;
+the salsa takes 21.8 -> 21.7 %, 4.5 -> 4.5, 0.571 / 0.795 -> 0.561 / 0.795. With 0.3 the
+runs grew longer still (16.1 %, 5.5 beats) but the moves followed the music's intensity less
+(loud minus quiet quantile over five tempi 0.12 -> 0.065, ``test_intensity_follows_the_music``;
+with 0.15 0.104, and over six other tempi 0.044 -> 0.092)."""
 SKATE_WEIGHT: float = 1.0
 """Cost of a jump to a clip per share of its frames in which a planted foot slides
 (:func:`offline.metrics.foot_skating_ratio` of the clip as it is): motion capture whose
@@ -722,6 +734,17 @@ class Picker:
         that shows no stop (:data:`HIDDEN_COST`)."""
         return self._hidden_at[np.minimum(np.asarray(nodes) + span, self._hidden_at.size - 1)]
 
+    def _fresh_left(self, nodes: np.ndarray, recent: set[int]) -> np.ndarray:
+        """Key-poses the clip can play on from each of ``nodes`` before it runs out or
+        reaches one played in the last :data:`REPEAT_S` (where the repeat rule would end
+        the run), at most :data:`RUNWAY_KEYS`."""
+        k = np.arange(1, RUNWAY_KEYS + 1)
+        ahead = np.minimum(nodes[:, None] + k[None, :], self._left.size - 1)
+        good = k[None, :] <= self._left[nodes][:, None]
+        if recent:
+            good &= ~np.isin(ahead, list(recent))
+        return np.cumprod(good, axis=1).sum(axis=1)
+
     def _continuation(self, node: int, period_s: float) -> tuple[int, float, int] | None:
         """(beats, stretch, span) to play on from ``node`` in its clip, or None: the next
         key-pose (or one of the next :data:`MAX_SPAN`) one or two beats away at a stretch
@@ -852,7 +875,8 @@ class Picker:
         gap = self._gap[cands]
         clip_of = self.graph.node_clip[cands]
         is_recent = np.isin(cands, list(recent))
-        runway = RUNWAY_COST * np.clip(1.0 - self._left[cands] / RUNWAY_KEYS, 0.0, 1.0)
+        fresh = self._fresh_left(cands, recent)
+        runway = RUNWAY_COST * np.clip(1.0 - fresh / RUNWAY_KEYS, 0.0, 1.0)
         best_cost = np.inf
         best: tuple[int, int, float, str, int] = (int(cands[0]), 1, 1.0, "jump", 1)
         # leaving for a stop: a half-time move would leave the beat between without one

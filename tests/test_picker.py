@@ -15,6 +15,7 @@ from realtime_dance.picker import (
     CONT_MAX,
     CONT_MIN,
     REPEAT_S,
+    RUNWAY_KEYS,
     STRETCH_MAX,
     STRETCH_MIN,
     Picker,
@@ -77,6 +78,18 @@ def test_no_immediate_repeats(library: tuple) -> None:
             if t2 - t >= REPEAT_S:
                 break
             assert (clip, c0) != (clip2, c02), f"node repeated after {t2 - t:.1f} s"
+
+
+def test_the_runway_ends_at_a_stretch_played_moments_ago(library: tuple) -> None:
+    """A jump's runway counts the key-poses its clip can play on to before the repeat rule
+    would end the run: a node whose third key-pose ahead was just played has two."""
+    picker = _picker(library)
+    left = picker._left
+    node = int(np.flatnonzero(left >= 12)[0])
+    nodes = np.array([node, node + left[node]])  # a long way to go; the clip's last key-pose
+    np.testing.assert_array_equal(picker._fresh_left(nodes, set()), [RUNWAY_KEYS, 0])
+    np.testing.assert_array_equal(picker._fresh_left(nodes, {node + 3}), [2, 0])
+    np.testing.assert_array_equal(picker._fresh_left(nodes, {node}), [RUNWAY_KEYS, 0])
 
 
 def _loud_minus_quiet(picker: Picker, period_s: float) -> float:
