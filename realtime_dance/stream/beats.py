@@ -629,13 +629,14 @@ class OnlineBeatTracker:
         A stop-time break (the band silent for half a second, then back on the beat) has
         the beat after it planned in the silence; it is held, and published as soon as an
         onset is heard (:data:`QUIET_RATIO` of the typical beat's) while it is still
-        :data:`MIN_LEAD_S` ahead. Without it the dancer missed the band's return
+        :data:`MIN_LEAD_S` and half a beat ahead, as every beat is published. Without it
+        the dancer missed the band's return
         (coconut_run2 at 16.33 s).
         """
         if self._held is None or self.period is None:
             return None
         beat, planned, reanchored = self._held
-        if beat != self.next_beat or now > beat - MIN_LEAD_S * self.fps:
+        if beat != self.next_beat or now > beat - max(0.5 * self.period, MIN_LEAD_S * self.fps):
             self._held = None  # too late to publish: it stays a quiet beat
             return None
         have = min(self._active, self.n_frames)
@@ -661,7 +662,7 @@ class OnlineBeatTracker:
         trims its beats to the onsets in the same way
         (:func:`offline.rhythm.track_beats_frames`). A breakdown of pads has as few
         onsets but holds its level, and keeps its beats. A beat held so is still published
-        if the music comes back while it is :data:`MIN_LEAD_S` ahead (:meth:`_release_held`).
+        if the music comes back while it is far enough ahead (:meth:`_release_held`).
 
         Measured on the ten reference pieces: the beats published after the last
         annotated one went from 3-7 to 1-5 per piece (several pieces end on a hit a beat
