@@ -156,9 +156,10 @@ QUARTER_AFTER: int = 4
 weighed during :data:`FREE_S`. A grid that the first comb put on a loud sixteenth (the
 snare of a dembow groove, on the "a" before the kick) was never left: the half-beat grid
 misses the kicks too, and the hindsight may move a beat only 0.2 of a period
-(:data:`SEARCH`). On synthetic dembow at 90 and 100 BPM (40 s): online F 0.000 -> 0.80 /
-0.71 (on the beat from 13 / 16 s; the offline tracker 1.000). With 2 beats, as for the
-half-beat grid, and in the free bars too: 0.80 / 0.83, but the four real recordings went
+(:data:`SEARCH`). On synthetic dembow at 95 and 100 BPM (40 s, six seeds each at 22.05
+and 44.1 kHz), F after 20 s: 16 of 24 stayed a sixteenth early (mean 0.37), now 0.98-0.99
+on all 24. With 2 beats, as for the half-beat grid, and in the free bars too, the four real
+recordings went
 0.704 -> 0.684 against the offline tracker (a grid a quarter beat off for 6 s of Let's Go
 Fishin', Vibe Ace's first bars re-decided five times); with 4 beats and not in the free
 bars they are unchanged, as are the ten reference pieces and every synthetic case."""
@@ -402,7 +403,7 @@ class OnlineBeatTracker:
                 # a silence: the beats stop, and the grid is re-anchored when sound returns
                 self._active = 0
                 self.last_beat = None
-                self.next_beat = None
+                self.next_beat, self._held = None, None
                 self.recent_periods.clear()
                 self.long_period, self._level_cand, self._level_count = None, None, 0
                 return None
@@ -630,23 +631,27 @@ class OnlineBeatTracker:
         the beat after it planned in the silence; it is held, and published as soon as an
         onset is heard (:data:`QUIET_RATIO` of the typical beat's) while it is still
         :data:`MIN_LEAD_S` and half a beat ahead, as every beat is published. Without it
-        the dancer missed the band's return
-        (coconut_run2 at 16.33 s).
+        the dancer missed the band's return (coconut_run2 at 16.33 s).
         """
         if self._held is None or self.period is None:
             return None
         beat, planned, reanchored = self._held
-        if beat != self.next_beat or now > beat - max(0.5 * self.period, MIN_LEAD_S * self.fps):
+        if now > beat - max(0.5 * self.period, MIN_LEAD_S * self.fps):
             self._held = None  # too late to publish: it stays a quiet beat
             return None
-        have = min(self._active, self.n_frames)
-        heard = self._history(max(1, min(have, round(now - planned) + 1)))
-        m = min(self._n_peaks, PEAK_BEATS)
-        if float(heard.max()) < QUIET_RATIO * float(np.median(self._peaks[:m])):
+        if not self._onsets_in(round(now - planned) + 1):
             return None
         self._held = None
         self.late_beats += 1
         return self._publish(beat, now, self.period, reanchored)
+
+    def _onsets_in(self, n: int) -> bool:
+        """Whether the last ``n`` frames hold an onset of at least :data:`QUIET_RATIO` of the
+        typical beat's strongest (the median over the last :data:`PEAK_BEATS` beats)."""
+        have = min(self._active, self.n_frames)
+        m = min(self._n_peaks, PEAK_BEATS)
+        typical = float(np.median(self._peaks[:m]))
+        return float(self._history(max(1, min(have, n))).max()) >= QUIET_RATIO * typical
 
     def _quiet_grid(self, period: float) -> bool:
         """Whether the music has no onsets left to carry the next beat.
@@ -679,10 +684,9 @@ class OnlineBeatTracker:
         self._peaks[i], self._levels[i] = one.max(), loud
         self._n_peaks += 1
         self._falls = self._falls + 1 if loud < before * 10.0 ** (-FALL_DB / 20.0) else 0
-        m = min(self._n_peaks, PEAK_BEATS)
-        recent = float(self._history(max(1, min(have, round(QUIET_PERIODS * period)))).max())
-        if recent >= QUIET_RATIO * float(np.median(self._peaks[:m])):
+        if self._onsets_in(round(QUIET_PERIODS * period)):
             return False
+        m = min(self._n_peaks, PEAK_BEATS)
         quiet = float(np.median(self._levels[:m])) * 10.0 ** (-QUIET_DB / 20.0)
         return self._falls >= 2 or loud < quiet
 
