@@ -259,6 +259,12 @@ def quality(
         " CPU madmom.\n"
     )
     med = {k: float(np.nanmedian(side[k])) if side.get(k) else float("nan") for k in side}
+    print(
+        f"median lock-in: ours {fmt(med.get('lock', float('nan')), '.2f')} s from the file"
+        f" start, {fmt(med.get('lock_snd', float('nan')), '.2f')} s from the first sound;"
+        f" madmom online {fmt(med.get('mlock', float('nan')), '.2f')} s,"
+        f" {fmt(med.get('mlock_snd', float('nan')), '.2f')} s\n"
+    )
     print(f"(g) The first {HEARD_S:.0f} s of each piece: what knowing the future is worth")
     print(
         table(
@@ -271,12 +277,6 @@ def quality(
         " 5 s trimmed. heard so far: the offline tracker\n"
         f"  on every prefix of the audio ({HEARD_STEP_S} s steps), the beats of each prefix's"
         " last step (heard_so_far).\n"
-    )
-    print(
-        f"median lock-in: ours {fmt(med.get('lock', float('nan')), '.2f')} s from the file"
-        f" start, {fmt(med.get('lock_snd', float('nan')), '.2f')} s from the first sound;"
-        f" madmom online {fmt(med.get('mlock', float('nan')), '.2f')} s,"
-        f" {fmt(med.get('mlock_snd', float('nan')), '.2f')} s\n"
     )
 
 
