@@ -70,3 +70,38 @@ def test_bad_shapes() -> None:
         IM.best_sequence(np.ones(2), [np.ones(2), np.ones(2)], [])
     with pytest.raises(ParameterError, match="> 0"):
         IM.best_sequence(np.ones(1), [np.array([0.0])], [])
+
+
+@pytest.mark.parametrize("seed", range(100))
+def test_the_penalised_search_equals_brute_force(seed: int) -> None:
+    """With a penalty per candidate (the skating term) the search is still exact: it
+    maximises (A - P) / sqrt(B), and reports Eq. 25's own coefficient of its choice."""
+    rng = np.random.default_rng(5000 + seed)
+    n_seg = int(rng.integers(2, 6))
+    music, motion, edges = random_instance(rng, n_seg, 4, density=float(rng.uniform(0.4, 1.0)))
+    # a penalty a tenth of A's terms at most, either sign (a residual)
+    pen = [rng.uniform(-0.05, 0.05, mj.size) * np.sqrt(mj / n_seg) for mj in motion]
+    fast = IM.best_sequence(music, motion, edges, penalty=pen)
+    slow = IM.brute_force(music, motion, edges, penalty=pen)
+    if slow is None:
+        assert fast is None
+        return
+    assert fast is not None and fast.choice == slow.choice
+    m = np.array([motion[j][c] for j, c in enumerate(fast.choice)])
+    assert fast.coefficient == pytest.approx(IM.coefficient(IM.histogram(music), m), abs=1e-12)
+
+
+def test_a_penalty_moves_the_choice_to_the_cleaner_of_two_equals() -> None:
+    """Two candidates of equal intensity: without a penalty either is optimal; a penalty on
+    one picks the other, at the same Eq. 25."""
+    music = np.array([1.0, 2.0])
+    motion = [np.array([1.0, 1.0]), np.array([2.0])]
+    edges = [np.ones((2, 1), bool)]
+    plain = IM.best_sequence(music, motion, edges)
+    assert plain is not None and plain.choice[0] == 0
+    pen = [np.array([0.01, 0.0]), np.array([0.0])]
+    moved = IM.best_sequence(music, motion, edges, penalty=pen)
+    assert moved is not None and moved.choice == [1, 0]
+    assert moved.coefficient == pytest.approx(plain.coefficient, abs=1e-12)
+    with pytest.raises(ParameterError, match="penalty"):
+        IM.best_sequence(music, motion, edges, penalty=[np.zeros(1), np.zeros(1)])

@@ -80,6 +80,11 @@ def test_second_build_does_no_analysis(
         np.testing.assert_array_equal(a.features.keyposes, b.features.keyposes)
         np.testing.assert_allclose(a.body.links, b.body.links)
         np.testing.assert_allclose(a.motion.positions(), b.motion.positions())
+        # the frames a foot slides in, kept for the candidate search's skating term
+        assert a.skating_frames is not None and b.skating_frames is not None
+        assert b.skating_frames.shape == (b.n_frames,) and b.skating_frames.dtype == bool
+        np.testing.assert_array_equal(a.skating_frames, b.skating_frames)
+        assert float(b.skating_frames.mean()) == pytest.approx(b.foot_skating)
 
 
 def test_cache_follows_content_and_parameters(library: Path, tmp_path: Path) -> None:

@@ -173,6 +173,39 @@ def test_a_closing_stance_has_both_feet_on_the_librarys_floor(tmp_path: Path) ->
         assert np.all(low <= STAND_FOOT_M), (db.clips[c].name, t, low)
 
 
+SALSA_SONG = ROOT.parent / "shared" / "data" / "music" / "beats" / "chemistry_lab.ogg"
+
+
+@pytest.mark.skipif(
+    not (SALSA.is_dir() and SALSA_SONG.is_file()),
+    reason="the shared CMU salsa takes or chemistry_lab.ogg are not here",
+)
+def test_the_dance_skates_no_more_than_its_source_clips(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With the salsa takes, Eq. 25 alone picks their busiest footwork: chemistry_lab's
+    dance had a foot sliding in 0.425 of its frames against its clips' own 0.368. The
+    skating term (skating_penalty) prefers, among passages of one intensity, the one whose
+    feet stay."""
+    from offline import metrics
+    from offline.music import analyze_music
+    from offline.synthesis import synthesize as synth_mod
+
+    db = MotionDatabase.build(SALSA, cache_dir=tmp_path, progress=False)
+    song = analyze_music(SALSA_SONG)
+
+    def skating(d) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+        used = sorted({c.clip for c in d.chosen})
+        own = float(np.mean([db.clips[i].foot_skating for i in used]))
+        return metrics.foot_skating_ratio(d.motion), own
+
+    dance_, own = skating(synthesize(song, db, cache_dir=str(tmp_path)))
+    assert dance_ <= own, (dance_, own)
+    monkeypatch.setattr(synth_mod, "SKATING_WEIGHT", 0.0)
+    plain, plain_own = skating(synthesize(song, db, cache_dir=str(tmp_path)))
+    assert plain > plain_own and plain > dance_ + 0.05, (plain, plain_own, dance_)
+
+
 def test_the_written_dance_stands_on_the_floor(dance, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """No foot under the floor in any frame, and the feet touch it (they do not hover)."""
     from offline.metrics import foot_points

@@ -29,7 +29,8 @@ from offline.motion.cleanup import Cleanup, clean_clip
 from offline.motion.features import FeatureParams, MotionFeatures, motion_features
 from offline.motion.skeleton import Motion, Skeleton
 
-CACHE_VERSION = 3  # 2: clips cleaned (offline.motion.cleanup) before analysis; 3: skating
+CACHE_VERSION = 4  # 2: clips cleaned (offline.motion.cleanup) before analysis; 3: skating;
+# 4: the frames in which a foot slides
 """Bumped whenever the analysis or the cache layout changes: old entries are then unused."""
 CACHE_ENV = "DANCE_CACHE_DIR"
 """Environment variable naming the cache folder (default: the XDG cache folder)."""
@@ -87,6 +88,11 @@ class ClipAnalysis:
         recognisable feet), measured once here for the report and the streaming picker.
     entry : Path or None
         The cache entry ``motion`` and ``body`` are read from when not given.
+    skating_frames : np.ndarray [shape=(T,)], bool, or None
+        The frames in which a foot on the floor slides (either foot; the frames
+        ``foot_skating`` counts), for the candidate search's skating term
+        (:func:`offline.synthesis.candidates.span_skating`); None for a rig without
+        recognisable feet.
     """
 
     name: str
@@ -99,6 +105,7 @@ class ClipAnalysis:
     entry: Path | None = None
     _skeleton: Skeleton | None = None
     _n_frames: int = 0
+    skating_frames: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self._motion is not None:
@@ -587,7 +594,8 @@ def _analyse(
         )
         motion, cleanup = clean_clip(motion)
         body, feats = analyse_motion(motion, params)
-        return ClipAnalysis(rel, motion, body, feats, key, cleanup, _skating(motion))
+        ratio, frames = _skating(motion)
+        return ClipAnalysis(rel, motion, body, feats, key, cleanup, ratio, skating_frames=frames)
     except DanceError as e:
         return str(e)
     except Exception as e:  # a bug in one file's analysis must not stop the library
@@ -684,13 +692,18 @@ def _analyse_on_dask(
                 submit()
 
 
-def _skating(motion: Motion) -> float:
-    from offline.metrics import foot_skating_ratio
+def _skating(motion: Motion) -> tuple[float, np.ndarray | None]:
+    """:func:`offline.metrics.foot_skating_ratio` of a clip and the frames it counts
+    (shape (T,), bool); 0 and None for a rig without recognisable feet."""
+    from offline.metrics import foot_skating
 
+    if motion.n_frames <= 2:
+        return 0.0, np.zeros(motion.n_frames, dtype=bool)
     try:
-        return foot_skating_ratio(motion) if motion.n_frames > 2 else 0.0
+        frames = np.asarray(foot_skating(motion).skating.any(axis=0), dtype=bool)
     except DanceError:  # a skeleton without recognisable feet
-        return 0.0
+        return 0.0, None
+    return float(frames.mean()), frames
 
 
 def _save_entry(entry: Path, clip: ClipAnalysis) -> None:
@@ -724,6 +737,8 @@ def _save_entry(entry: Path, clip: ClipAnalysis) -> None:
     }
     if m.translations is not None:
         arrays["translations"] = m.translations
+    if clip.skating_frames is not None:
+        arrays["skating_frames"] = clip.skating_frames.astype(np.uint8)
     try:
         entry.parent.mkdir(parents=True, exist_ok=True)
         with atomic_output(entry, what="cache entry") as tmp:
@@ -762,6 +777,7 @@ def _load_entry(entry: Path, rel: str, key: str) -> ClipAnalysis:
             dict(meta["params"]),
         )
         cleanup = Cleanup(int(meta["repaired_frames"]), float(meta["floor_shift_m"]))
+        skating = z["skating_frames"].astype(bool) if "skating_frames" in z.files else None
     return ClipAnalysis(
         rel,
         None,
@@ -773,6 +789,7 @@ def _load_entry(entry: Path, rel: str, key: str) -> ClipAnalysis:
         entry=entry,
         _skeleton=sk,
         _n_frames=n_frames,
+        skating_frames=skating,
     )
 
 

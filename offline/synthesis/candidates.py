@@ -249,6 +249,21 @@ def span_intensity(clip: ClipAnalysis, start_s: float, stretch: float, span_s: f
     return max(mean, 1e-6) * stretch  # s clip seconds per music second: s times as fast
 
 
+def span_skating(clip: ClipAnalysis, start_s: float, stretch: float, span_s: float) -> float:
+    """Share of the frames of ``clip`` from ``start_s`` over ``span_s`` music seconds at
+    ``stretch`` in which a foot on the floor slides, in [0, 1] (the frames
+    :attr:`~offline.motion.database.ClipAnalysis.skating_frames` of the clip as captured:
+    a stretch of at most 10 % is not re-measured); 0 for a rig without feet."""
+    frames = clip.skating_frames
+    if frames is None or frames.size == 0:
+        return 0.0
+    fps = clip.fps
+    a = int(np.floor(start_s * fps))
+    b = int(np.ceil((start_s + stretch * span_s) * fps)) + 1
+    values = frames[max(0, a) : min(frames.size, b)]
+    return float(values.mean()) if values.size else 0.0
+
+
 def _content_key(clip: ClipAnalysis, cand: Candidate, span_s: float) -> tuple[object, ...]:
     """What a candidate shows, for telling copies apart from different pieces: its stretch,
     its beat pattern and its clip's instant intensity (Eq. 5) over its span at 10 Hz,

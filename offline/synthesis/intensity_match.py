@@ -25,6 +25,13 @@ lie in the triangle their supporting lines make, where ``A / sqrt(B)`` is larges
 corner, so a stretch whose corners cannot beat the best vertex so far is not searched.
 On a 5-minute song (96 slots, 19 candidates each) the hull has 435 vertices; the pruned
 search solves far fewer.
+
+An additive ``penalty`` per candidate (not in the paper; the foot skating term of
+:mod:`offline.synthesis.synthesize`) is taken off ``A``: the objective becomes
+``(A(D) - P(D)) / sqrt(B(D))``, ``P = sum_j penalty_j(d_j)``. ``A - P`` is still a sum of
+per-segment terms, so everything above holds for it unchanged while the optimum has
+``A - P > 0`` (a penalty small beside ``A``); the reported coefficient is Eq. 25's own,
+of the sequence chosen.
 :func:`brute_force` enumerates every sequence for the tests.
 """
 
@@ -122,6 +129,7 @@ def best_sequence(
     music_intensity: np.ndarray,
     motion_intensity: Sequence[np.ndarray],
     edges: Sequence[np.ndarray],
+    penalty: Sequence[np.ndarray] | None = None,
 ) -> MatchResult | None:
     """The connectable sequence that maximises Eq. 25 (exactly; see the module notes).
 
@@ -133,6 +141,8 @@ def best_sequence(
         Motion intensity of each candidate of segment j.
     edges : list of np.ndarray [shape=(n_j, n_{j+1})], bool
         Which candidate of segment j may be followed by which of segment j+1.
+    penalty : list of np.ndarray [shape=(n_j,)], optional
+        Taken off ``A`` per candidate (module notes); None: Eq. 25 as it is.
 
     Returns
     -------
@@ -143,14 +153,20 @@ def best_sequence(
     edges = [np.asarray(e, dtype=bool) for e in edges]
     _check(p, m, edges)
     sp = np.sqrt(p)
+    gain_a = [sp[j] * np.sqrt(m[j]) for j in range(len(m))]  # A's terms
+    if penalty is not None:
+        pen = [np.asarray(x, dtype=np.float64) for x in penalty]
+        if len(pen) != len(m) or any(x.shape != mj.shape for x, mj in zip(pen, m, strict=True)):
+            raise ParameterError("penalty needs one value per candidate of every segment")
+        gain_a = [g - x for g, x in zip(gain_a, pen, strict=True)]
 
     def solve(lam: float) -> tuple[list[int], float, float] | None:
-        gains = [sp[j] * np.sqrt(m[j]) - lam * m[j] for j in range(len(m))]
+        gains = [gain_a[j] - lam * m[j] for j in range(len(m))]
         res = _viterbi(gains, edges)
         if res is None:
             return None
         path = res[0]
-        a = float(sum(sp[j] * np.sqrt(m[j][c]) for j, c in enumerate(path)))
+        a = float(sum(gain_a[j][c] for j, c in enumerate(path)))
         b = float(sum(m[j][c] for j, c in enumerate(path)))
         return path, a, b
 
@@ -214,6 +230,8 @@ def best_sequence(
         if val > best_val + 1e-15:
             best_path, best_val = list(path), val
     assert best_path is not None
+    if penalty is not None:  # Eq. 25's own coefficient of the sequence chosen
+        best_val = coefficient(p, np.array([m[j][c] for j, c in enumerate(best_path)]))
     return MatchResult(best_path, float(best_val), len(hull))
 
 
@@ -221,8 +239,10 @@ def brute_force(
     music_intensity: np.ndarray,
     motion_intensity: Sequence[np.ndarray],
     edges: Sequence[np.ndarray],
+    penalty: Sequence[np.ndarray] | None = None,
 ) -> MatchResult | None:
-    """Eq. 25 by enumerating every connectable sequence (small cases only, for tests)."""
+    """Eq. 25 (with ``penalty`` as :func:`best_sequence` takes it) by enumerating every
+    connectable sequence (small cases only, for tests)."""
     p = histogram(np.asarray(music_intensity, dtype=np.float64))
     m = [np.asarray(x, dtype=np.float64) for x in motion_intensity]
     best: tuple[float, list[int]] | None = None
@@ -231,9 +251,15 @@ def brute_force(
         if any(not edges[j][path[j], path[j + 1]] for j in range(len(path) - 1)):
             continue
         count += 1
-        val = coefficient(p, np.array([m[j][c] for j, c in enumerate(path)]))
+        chosen = np.array([m[j][c] for j, c in enumerate(path)])
+        val = coefficient(p, chosen)
+        if penalty is not None:
+            taken = sum(float(penalty[j][c]) for j, c in enumerate(path))
+            val -= taken / float(np.sqrt(chosen.sum()))
         if best is None or val > best[0] + 1e-15:
             best = (val, list(path))
     if best is None:
         return None
+    if penalty is not None:
+        best = (coefficient(p, np.array([m[j][c] for j, c in enumerate(best[1])])), best[1])
     return MatchResult(best[1], best[0], count)

@@ -27,6 +27,11 @@ afresh (the paper's way). The variety rules (:func:`_vary`) then act on the othe
 only: a minute that holds a section and its repeat may show fewer than
 :data:`DISTINCT_PER_MIN` moves, which is the point of repeating it (a test song with
 repeated phrases: 3 moves in its fullest-repeated minute against 6 with ``"free"``).
+
+Feet that stay (not in the paper): Eq. 25 is solved with a skating term taken off its
+``A`` (:func:`skating_penalty`): among passages of the same intensity, the one whose
+feet slide less in its own capture is preferred. Without it the intensity matching picks
+the busiest footwork of the takes, and the dance skated more than its source clips do.
 """
 
 from __future__ import annotations
@@ -60,6 +65,7 @@ from offline.synthesis.candidates import (
     rhythm_index,
     rhythm_scores,
     span_intensity,
+    span_skating,
 )
 from offline.synthesis.ending import StanceJoints, close_dance, library_standing_poses
 from offline.synthesis.facing import SPIN_MATCH_DEG_S, face_front, heading_rates_deg_s
@@ -98,6 +104,13 @@ RELAX_STEPS: tuple[tuple[float, float], ...] = (
     (-1.0, 0.0),
 )
 """(pose, move) thresholds tried in turn when no connectable sequence exists."""
+SKATING_WEIGHT: float = 0.1
+"""Weight of the skating term of :func:`skating_penalty`, in units of Eq. 25's coefficient
+per unit of skating share over the whole dance. Measured with the 14 CMU salsa takes on the
+10 annotated pieces (`benchmarks/synthesis.py`, 2026-12-25): 0 -> 0.1 takes the dance's foot
+skating 0.348 -> 0.285 (under the source clips' on 7 -> 10 of 10), Eq. 25 0.972 -> 0.970,
+beat alignment 0.568 -> 0.593, and the per-slot intensity correlation 0.747 -> 0.674 (the
+cost: three pieces lose 0.15-0.2 of it); 0.05: 9/10, 0.708; 0.15: 10/10, 0.653."""
 
 
 @dataclass(frozen=True)
@@ -312,6 +325,47 @@ def _copy_candidate(
     )
 
 
+def skating_penalty(
+    cands: Sequence[Sequence[Candidate]], slots: Sequence[Slot], db: MotionDatabase
+) -> list[np.ndarray] | None:
+    """The skating term of Eq. 25's search, per candidate (module notes; not in the paper).
+
+    A candidate's skating is the share of its passage's frames in which a foot slides
+    (:func:`~offline.synthesis.candidates.span_skating`). Busier passages skate more, and
+    the music asks for busy ones where it is intense, so what is penalised is the
+    *residual*: the skating above the straight line fitted, over all the song's candidates,
+    to skating against log intensity. A passage that slides less than its intensity makes
+    usual gains. Each slot counts by its share of the dance's duration, times
+    :data:`SKATING_WEIGHT`, and the whole is scaled to Eq. 25's ``A``: ``A`` is about the
+    coefficient times ``sqrt(B)``, ``B`` estimated by the sum of each slot's mean candidate
+    intensity. None when no candidate's clip has skating frames (a rig without feet) or
+    every candidate skates alike.
+
+    Returns
+    -------
+    list of np.ndarray [shape=(n_j,)] or None
+    """
+    if SKATING_WEIGHT <= 0 or not cands:
+        return None
+    skate = [
+        np.array(
+            [span_skating(db.clips[c.clip], c.start_s, c.stretch, slots[j].duration_s) for c in cl]
+        )
+        for j, cl in enumerate(cands)
+    ]
+    log_m = [np.log(np.array([c.intensity for c in cl])) for cl in cands]
+    x, y = np.concatenate(log_m), np.concatenate(skate)
+    if y.size < 2 or np.ptp(y) <= 0:
+        return None
+    var = float(np.var(x))
+    slope = float(np.mean((x - x.mean()) * (y - y.mean())) / var) if var > 0 else 0.0
+    icpt = float(y.mean() - slope * x.mean())
+    dur = np.array([max(s.duration_s, 1e-9) for s in slots])
+    share = dur / dur.sum()
+    scale = SKATING_WEIGHT * float(np.sqrt(sum(float(np.exp(lm).mean()) for lm in log_m)))
+    return [scale * share[j] * (skate[j] - (icpt + slope * log_m[j])) for j in range(len(cands))]
+
+
 def _pinned_edges(edges: list[np.ndarray], fixed: set[int]) -> list[np.ndarray]:
     """``edges`` with every seam between two pinned slots allowed: the animator asked for
     that clip there, and a pin that repeats its clip must be able to start it again."""
@@ -396,6 +450,7 @@ def _vary(
     motion_int: list[np.ndarray],
     fixed: set[int],
     looser: list[list[np.ndarray]],
+    penalty: list[np.ndarray] | None = None,
 ) -> tuple[MatchResult, int]:
     """Variety by constraint generation: ban a clip on a slot where the sequence breaks a
     variety rule (:func:`_violation`), solve Eq. 25 again exactly under the bans, repeat.
@@ -446,7 +501,7 @@ def _vary(
             for j in (k - 1, k):  # loosen the banned slot's two boundaries only
                 if 0 <= j < len(lv):
                     lv[j] = max(lv[j], step)
-            again = best_sequence(slot_music, motion_int, allowed(lv, ban))
+            again = best_sequence(slot_music, motion_int, allowed(lv, ban), penalty)
             if again is not None:
                 break
         if again is None:
@@ -655,11 +710,12 @@ def synthesize(
     def solve() -> tuple[MatchResult, tuple[float, float], int, list[Candidate]]:
         """Eq. 25 over the candidates (relaxing connectivity where it must), then variety."""
         motion_int = [np.array([c.intensity for c in cl]) for cl in cands]
+        penalty = skating_penalty(cands, slots, db)
         result = None
         used = RELAX_STEPS[0]
         for pose_min, move_min in RELAX_STEPS:
             edges = _pinned_edges(_edges(cands, slots, graph, pose_min, move_min, rate), fixed)
-            result = best_sequence(slot_music, motion_int, edges)
+            result = best_sequence(slot_music, motion_int, edges, penalty)
             used = (pose_min, move_min)
             if result is not None:
                 break
@@ -669,7 +725,9 @@ def synthesize(
             _pinned_edges(_edges(cands, slots, graph, pose, move, rate), fixed)
             for pose, move in steps
         ]
-        result, bans = _vary(result, cands, slots, db, edges, slot_music, motion_int, fixed, looser)
+        result, bans = _vary(
+            result, cands, slots, db, edges, slot_music, motion_int, fixed, looser, penalty
+        )
         return result, used, bans, [cands[j][k] for j, k in enumerate(result.choice)]
 
     result, used, bans, chosen = solve()
