@@ -12,7 +12,8 @@ seam jerk ratio (check <= 1.5).
 (c) Contact, seams and the ending (issue 15), per piece, read from the BVH file
 ``dance synth`` writes (:func:`offline.motion.bvh.write_bvh` with ``on_floor``): frames with
 a foot more than 1 cm under the floor (check 0 %); the largest per-frame joint displacement
-within 0.25 s of a seam against the source clips' 99th percentile of the same (check <=);
+within 0.25 s of a seam against the source clips' 99th percentile of the same (check <=),
+beside the same of the pieces as their clips play them (no join) and within 50 ms of a seam;
 the beat alignment against the annotated beats beside the report's own (against our
 tracker's beats); after the last beat + 2 beats the fastest joint-speed frame (check: still,
 < 0.03 m/s mean over joints, breathing only) and whether the final pose stands (both feet
@@ -49,7 +50,14 @@ from offline.motion.features import motion_features
 from offline.music import MusicAnalysis, analyze_music
 from offline.synthesis.candidates import STRETCHES, make_slots, rhythm_scores
 from offline.synthesis.report import dance_metrics, random_dance
-from offline.synthesis.synthesize import SNAP_TOLERANCE_S, Dance, synthesize, time_map
+from offline.synthesis.synthesize import (
+    SNAP_TOLERANCE_S,
+    Dance,
+    library_fps,
+    played_pieces,
+    synthesize,
+    time_map,
+)
 
 
 def quality(data: Path, cache: Path, n_pieces: int) -> None:
@@ -210,6 +218,23 @@ def passages_skating(dance: Dance, db: MotionDatabase) -> float:
     return hits / frames if frames else float("nan")
 
 
+def played_steps(dance: Dance, db: MotionDatabase) -> np.ndarray:
+    """The largest joint displacement between frames ``f`` and ``f + 1`` [m] of the pieces
+    as their clips play them (time-warped onto their slots, not joined: no blend, facing,
+    lift or planting), shape ``(T - 1,)`` like the dance's; NaN across each seam."""
+    fps = library_fps(db)
+    duration = (dance.motion.n_frames - 1) / fps
+    out = []
+    for piece in played_pieces(dance.chosen, dance.slots, db, fps=fps, duration_s=duration):
+        out.append(np.linalg.norm(np.diff(piece.positions(), axis=0), axis=-1).max(axis=1))
+        out.append(np.full(1, np.nan))
+    return np.concatenate(out)[: dance.motion.n_frames - 1]
+
+
+AT_SEAM_S: float = 0.05
+"""(c)'s narrow window: the frames within this of a seam are the join itself [s]."""
+
+
 def contact(data: Path, cache: Path, n_pieces: int) -> None:
     """(c): contact with the floor, seam jumps and the ending, on the written BVH files."""
     from offline.metrics import foot_points, joint_speed
@@ -224,7 +249,7 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
         ]
     )
     p99, src_max = float(np.percentile(src, 99)), float(src.max())
-    names = ("floor", "seam", "seam99", "rest", "skate", "passages", "still", "stand")
+    names = ("floor", "seam", "played", "excess", "at", "skate", "passages", "still", "stand")
     rows, checks = [], {k: 0 for k in names}
     pieces = sorted((data / "music" / "beats").glob("*.ogg"))[:n_pieces]
     tmp = Path(tempfile.mkdtemp(prefix="dance-bench-bvh-"))
@@ -242,12 +267,19 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
             step = np.linalg.norm(np.diff(m.positions(), axis=0), axis=-1).max(axis=1)
             t = (np.arange(step.size) + 0.5) / fps
             seams = np.asarray(dance.seam_frames, dtype=float) / fps
+            played = played_steps(dance, db)
             near = np.zeros(step.size, dtype=bool)
+            at = np.zeros(step.size, dtype=bool)
+            excess = 0.0  # the most a seam's window moves faster than its pieces do
             for s_ in seams:
-                near |= np.abs(t - s_) <= 0.25
+                w = np.abs(t - s_) <= 0.25
+                near |= w
+                at |= np.abs(t - s_) <= AT_SEAM_S
+                if w.any() and np.isfinite(played[w]).any():
+                    excess = max(excess, float(step[w].max() - np.nanmax(played[w])))
             seam_max = float(step[near].max()) if near.any() else 0.0
-            seam_p99 = float(np.percentile(step[near], 99)) if near.any() else 0.0
-            rest_p99 = float(np.percentile(step[~near], 99)) if (~near).any() else 0.0
+            played_max = float(np.nanmax(played[near])) if near.any() else 0.0
+            at_max = float(step[at].max()) if at.any() else 0.0
             skate = metrics.foot_skating_ratio(m)
             passages = passages_skating(dance, db)
             truth = np.loadtxt(path.with_suffix(".beats"), comments="#", ndmin=2)[:, 0]
@@ -265,8 +297,9 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
             stands = bool(np.all(feet_low <= 0.04) and np.hypot(gap[0], gap[2]) <= 0.45)
             checks["floor"] += under == 0.0
             checks["seam"] += seam_max <= p99
-            checks["seam99"] += seam_p99 <= p99
-            checks["rest"] += seam_p99 <= rest_p99
+            checks["played"] += played_max <= p99
+            checks["excess"] += excess <= 0.01
+            checks["at"] += at_max <= p99
             checks["skate"] += skate <= ours["source_foot_skating_ratio"]
             checks["passages"] += skate <= passages
             checks["still"] += bool(still < 0.03) if after.any() else True
@@ -277,8 +310,9 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                     fmt(100 * under, ".1f"),
                     fmt(100 * float(lowest.min()), ".1f"),
                     fmt(100 * seam_max, ".1f"),
-                    fmt(100 * seam_p99, ".1f"),
-                    fmt(100 * rest_p99, ".1f"),
+                    fmt(100 * played_max, ".1f"),
+                    fmt(100 * excess, ".1f"),
+                    fmt(100 * at_max, ".1f"),
                     fmt(100 * float(step.max()), ".1f"),
                     fmt(skate),
                     fmt(ours["source_foot_skating_ratio"]),
@@ -300,8 +334,9 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
                 "under 1cm %",
                 "lowest cm",
                 "seam jump cm",
-                "seam p99 cm",
-                "rest p99 cm",
+                "as played cm",
+                "excess cm",
+                "at seam cm",
                 "max jump cm",
                 "skating",
                 "sources",
@@ -318,14 +353,18 @@ def contact(data: Path, cache: Path, n_pieces: int) -> None:
     print(
         f"\nchecks met: no foot > 1 cm under the floor {checks['floor']}/{n}; seam jump <= the "
         f"sources' p99 ({100 * p99:.1f} cm per frame; their largest {100 * src_max:.1f}) "
-        f"{checks['seam']}/{n}, the seams' own p99 <= it {checks['seam99']}/{n}, <= the rest "
-        f"of the dance's p99 {checks['rest']}/{n}; foot skating <= the source clips' "
-        f"{checks['skate']}/{n}, <= the danced passages' own {checks['passages']}/{n}; still two "
-        f"beats after the last {checks['still']}/{n}; the last pose stands {checks['stand']}/{n}"
+        f"{checks['seam']}/{n}, the pieces' own there (as played) <= it {checks['played']}/{n}, "
+        f"no seam more than 1 cm over its pieces {checks['excess']}/{n}, the join itself "
+        f"(+-{1000 * AT_SEAM_S:.0f} ms) <= it {checks['at']}/{n}; foot skating <= the source "
+        f"clips' {checks['skate']}/{n}, <= the danced passages' own {checks['passages']}/{n}; "
+        f"still two beats after the last {checks['still']}/{n}; the last pose stands "
+        f"{checks['stand']}/{n}"
     )
     print(
         "jump: the largest displacement of any joint between two frames (at seams: within 0.25 s\n"
-        "of one; rest: the frames further from a seam); skating: frames with a foot sliding\n"
+        "of one); as played: the same of the pieces as their clips play them, time-warped onto\n"
+        "their slots, not joined; excess: the most any seam's window exceeds its pieces' own;\n"
+        "at seam: within 50 ms of one (the join itself); skating: frames with a foot sliding\n"
         "faster than 0.75 m/s within 5 cm of the floor (offline.metrics), the dance's and the\n"
         "source clips' it uses (whole), and of the passages it is made of as they play in\n"
         "their clips (each piece's span at its stretch, no seams, facing or planting);\n"

@@ -789,6 +789,34 @@ def render(
     The dance has ``round(duration_s * fps) + 1`` frames, frame ``f`` at ``f / fps`` s;
     each frame belongs to the slot whose time span holds it.
     """
+    pieces = played_pieces(chosen, slots, db, fps=fps, duration_s=duration_s, snap=snap)
+    joined, seams = join_pieces(pieces, blend_s=blend_s)
+    if ending is not None:
+        joined = close_dance(
+            joined, ending.last_beat_s, ending.period_s, ending.stance, ending.joints
+        )
+    return Motion(
+        joined.skeleton,
+        fps,
+        joined.root_positions,
+        joined.rotations,
+        joined.translations,
+        name="dance",
+    ), seams
+
+
+def played_pieces(
+    chosen: Sequence[Candidate],
+    slots: Sequence[Slot],
+    db: MotionDatabase,
+    *,
+    fps: float,
+    duration_s: float,
+    snap: bool = True,
+) -> list[Motion]:
+    """Each chosen piece time-warped onto its slot, as its clip plays it, before the pieces
+    are joined (:func:`render`; each in its clip's place and heading): the frames of the
+    slot's span, ``round(duration_s * fps) + 1`` in all over the slots that have any."""
     n = round(duration_s * fps) + 1
     times = np.arange(n) / fps
     pieces = []
@@ -818,16 +846,4 @@ def render(
                 name=clip.name,
             )
         )
-    joined, seams = join_pieces(pieces, blend_s=blend_s)
-    if ending is not None:
-        joined = close_dance(
-            joined, ending.last_beat_s, ending.period_s, ending.stance, ending.joints
-        )
-    return Motion(
-        joined.skeleton,
-        fps,
-        joined.root_positions,
-        joined.rotations,
-        joined.translations,
-        name="dance",
-    ), seams
+    return pieces
