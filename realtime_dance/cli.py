@@ -286,8 +286,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
 
     if dance.relaxed != (POSE_MIN, MOVE_MIN):
         print(
-            f"note: no sequence met the connectivity thresholds; relaxed to pose >= "
-            f"{dance.relaxed[0]:g}, move >= {dance.relaxed[1]:g}"
+            f"note: no sequence met the connectivity thresholds at every seam; the loosest "
+            f"seam was relaxed to pose >= {dance.relaxed[0]:g}, move >= {dance.relaxed[1]:g}"
         )
     if args.output != "-":
         print(

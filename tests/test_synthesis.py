@@ -199,11 +199,34 @@ def test_the_dance_skates_no_more_than_its_source_clips(
         own = float(np.mean([db.clips[i].foot_skating for i in used]))
         return metrics.foot_skating_ratio(d.motion), own
 
-    dance_, own = skating(synthesize(song, db, cache_dir=str(tmp_path)))
+    made = synthesize(song, db, cache_dir=str(tmp_path))
+    dance_, own = skating(made)
     assert dance_ <= own, (dance_, own)
+    # and no seam pops: the repeated sections' pieces, fixed, once relaxed the
+    # connectivity of every seam of the song (seam jerk 2.5)
+    sources = [db.clips[i].motion for i in sorted({c.clip for c in made.chosen})]
+    assert metrics.seam_jerk_ratio(made.motion, made.seam_frames, sources) <= 1.5
     monkeypatch.setattr(synth_mod, "SKATING_WEIGHT", 0.0)
     plain, plain_own = skating(synthesize(song, db, cache_dir=str(tmp_path)))
     assert plain > plain_own and plain > dance_ + 0.05, (plain, plain_own, dance_)
+
+
+def test_only_the_seams_that_cannot_be_crossed_are_relaxed() -> None:
+    """Three seams; at the strict step the second connects nothing the first reaches: it
+    alone is loosened, the others keep the strict thresholds."""
+    from offline.synthesis.synthesize import RELAX_STEPS, _connectable, _relaxed_edges
+
+    eye = np.eye(2, dtype=bool)
+    strict = [eye.copy(), np.array([[False, False], [False, True]]), eye.copy()]
+    strict[0][1, 1] = False  # only candidate 0 of slot 1 is reached
+    loose = [np.ones((2, 2), dtype=bool) for _ in range(3)]
+    levels = [strict] + [loose] * (len(RELAX_STEPS) - 1)
+    assert not _connectable(strict, 2)
+    edges, level = _relaxed_edges(levels, 2)
+    assert level == [0, 1, 0]
+    assert _connectable(edges, 2)
+    edges, level = _relaxed_edges(levels, 2, base=2)  # from a looser start, nothing more
+    assert level == [2, 2, 2]
 
 
 def test_the_written_dance_stands_on_the_floor(dance, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

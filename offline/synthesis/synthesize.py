@@ -12,9 +12,13 @@
    After the last beat the dance finishes into a standing pose and holds it
    (:func:`offline.synthesis.ending.close_dance`).
 
-When no connectable sequence exists (pins can cause it), the connectivity thresholds are
-relaxed step by step and the search is run again, as the paper's "re-evaluates the motion
-and music features under this constraint"; the report says how far they were relaxed.
+When no connectable sequence exists (pins and repeated sections can cause it), the
+connectivity thresholds are relaxed step by step, as the paper's "re-evaluates the motion
+and music features under this constraint", but only on the seams that need it
+(:func:`_relaxed_edges`): the first seam, in order, that no sequence so far can cross is
+loosened until one can, and every other seam keeps the strict thresholds; the report says
+how far the loosest was relaxed. (Relaxing every seam of the song for one pinned slot let a
+repeated section's pieces join anything anywhere: one song's seam jerk went 0.5 -> 2.5.)
 
 Repeated music, repeated dance (not in the paper, whose segments are matched one by one):
 when a section of the music comes back (the same label in
@@ -108,9 +112,9 @@ SKATING_WEIGHT: float = 0.1
 """Weight of the skating term of :func:`skating_penalty`, in units of Eq. 25's coefficient
 per unit of skating share over the whole dance. Measured with the 14 CMU salsa takes on the
 10 annotated pieces (`benchmarks/synthesis.py`, 2026-12-25): 0 -> 0.1 takes the dance's foot
-skating 0.348 -> 0.285 (under the source clips' on 7 -> 10 of 10), Eq. 25 0.972 -> 0.970,
-beat alignment 0.568 -> 0.593, and the per-slot intensity correlation 0.747 -> 0.674 (the
-cost: three pieces lose 0.15-0.2 of it); 0.05: 9/10, 0.708; 0.15: 10/10, 0.653."""
+skating 0.335 -> 0.287 (under the source clips' on 6 -> 10 of 10), Eq. 25 0.970 -> 0.967,
+beat alignment 0.565 -> 0.583, and the per-slot intensity correlation 0.703 -> 0.647 (the
+cost); 0.05: 9/10, 0.669; 0.07: 10/10, 0.664 (0.1 for a margin on other songs)."""
 
 
 @dataclass(frozen=True)
@@ -163,7 +167,8 @@ class Dance:
     coefficient : float
         Eq. 25 of the chosen sequence.
     relaxed : tuple of float
-        The (pose, move) connectivity thresholds that were finally used.
+        The loosest (pose, move) connectivity thresholds any seam was relaxed to (the
+        strict ones where none was).
     timings_s : dict of str -> float
     """
 
@@ -213,39 +218,72 @@ def _resolve_pins(
     return out
 
 
-def _edges(
+def _edge_levels(
     cands: list[list[Candidate]],
     slots: list[Slot],
     graph: graph_mod.MotionGraph,
-    pose_min: float,
-    move_min: float,
     rate: _HeadingRates,
-) -> list[np.ndarray]:
-    """Which candidate of each slot may follow which of the slot before.
+) -> list[list[np.ndarray]]:
+    """Which candidate of each slot may follow which of the slot before, at each of
+    :data:`RELAX_STEPS`: ``levels[step][j]``, shape ``(n_j, n_{j+1})``.
 
-    An edge of the graph (Eq. 23-24) at these thresholds whose two ends turn alike
+    An edge of the graph (Eq. 23-24) at the step's thresholds whose two ends turn alike
     (:data:`offline.synthesis.facing.SPIN_MATCH_DEG_S`), or a continuation of the same
-    clip. The last of :data:`RELAX_STEPS` lets every pair through, the spin rule too.
+    clip. The last step lets every pair through, the spin rule too.
     """
-    spin = pose_min > -1.0 or move_min > 0.0
-    edges = []
+    levels: list[list[np.ndarray]] = [[] for _ in RELAX_STEPS]
     for j in range(len(slots) - 1):
         a_list, b_list = cands[j], cands[j + 1]
         ends = [(c.clip, c.start_s + c.stretch * slots[j].duration_s) for c in a_list]
         a_nodes = np.array([graph.nearest_node(cl, t) for cl, t in ends])
         b_nodes = np.array([graph.nearest_node(c.clip, c.start_s) for c in b_list])
         pose, move = graph.pairs(a_nodes, b_nodes)
-        ok = (pose >= pose_min) & (move >= move_min)
-        if spin:  # no seam cuts out of a spin or into one
-            rate_a = np.array([rate(cl, t) for cl, t in ends])
-            rate_b = np.array([rate(c.clip, c.start_s) for c in b_list])
-            ok &= np.abs(rate_a[:, None] - rate_b[None, :]) <= SPIN_MATCH_DEG_S
+        rate_a = np.array([rate(cl, t) for cl, t in ends])
+        rate_b = np.array([rate(c.clip, c.start_s) for c in b_list])
+        turns_alike = np.abs(rate_a[:, None] - rate_b[None, :]) <= SPIN_MATCH_DEG_S
+        goes_on = np.zeros((len(a_list), len(b_list)), dtype=bool)
         for ia, (cl, t_end) in enumerate(ends):
             for ib, b in enumerate(b_list):
-                if b.clip == cl and abs(b.start_s - t_end) <= CONTINUATION_S:
-                    ok[ia, ib] = True
-        edges.append(ok)
-    return edges
+                goes_on[ia, ib] = b.clip == cl and abs(b.start_s - t_end) <= CONTINUATION_S
+        for step, (pose_min, move_min) in enumerate(RELAX_STEPS):
+            ok = (pose >= pose_min) & (move >= move_min)
+            if pose_min > -1.0 or move_min > 0.0:  # no seam cuts out of a spin or into one
+                ok &= turns_alike
+            levels[step].append(ok | goes_on)
+    return levels
+
+
+def _relaxed_edges(
+    levels: list[list[np.ndarray]], n_first: int, base: int = 0
+) -> tuple[list[np.ndarray], list[int]]:
+    """Per seam, the strictest level of ``levels`` (from :func:`_edge_levels`), from step
+    ``base`` on, at which a connectable sequence exists, loosening seams one at a time in
+    order: the first seam that no sequence reaching it can cross is loosened until one can
+    (module notes).
+
+    Returns
+    -------
+    (edges, level) : the edge matrix per seam, and the step of :data:`RELAX_STEPS` it is at.
+    """
+    n_seams = len(levels[0])
+    level = [base] * n_seams
+    reach = np.ones(n_first, dtype=bool)
+    for j in range(n_seams):
+        while True:
+            nxt = (reach[:, None] & levels[level[j]][j]).any(axis=0)
+            if nxt.any() or level[j] == len(levels) - 1:
+                break
+            level[j] += 1
+        reach = nxt
+    return [levels[level[j]][j] for j in range(n_seams)], level
+
+
+def _connectable(edges: list[np.ndarray], n_first: int) -> bool:
+    """Whether a sequence crosses every seam of ``edges``."""
+    reach = np.ones(n_first, dtype=bool)
+    for e in edges:
+        reach = (reach[:, None] & e).any(axis=0)
+    return bool(reach.any())
 
 
 SYNTH_STAGES: dict[str, float] = {
@@ -707,23 +745,28 @@ def synthesize(
     slot_music = np.array([seg_intensity[s.segment] for s in slots])
     rate = _HeadingRates(db)
 
-    def solve() -> tuple[MatchResult, tuple[float, float], int, list[Candidate]]:
-        """Eq. 25 over the candidates (relaxing connectivity where it must), then variety."""
+    def solve(base: int | None = None) -> tuple[MatchResult, int, int, list[Candidate]]:
+        """Eq. 25 over the candidates (relaxing connectivity where it must), then variety.
+
+        ``base``: the step every seam starts from; None, the strictest at which the whole
+        song connects (the paper's relaxation). Seams that still cannot be crossed (a
+        repeated section's pieces, fixed) are loosened one by one beyond it."""
         motion_int = [np.array([c.intensity for c in cl]) for cl in cands]
         penalty = skating_penalty(cands, slots, db)
-        result = None
-        used = RELAX_STEPS[0]
-        for pose_min, move_min in RELAX_STEPS:
-            edges = _pinned_edges(_edges(cands, slots, graph, pose_min, move_min, rate), fixed)
-            result = best_sequence(slot_music, motion_int, edges, penalty)
-            used = (pose_min, move_min)
-            if result is not None:
-                break
+        levels = [_pinned_edges(lv, fixed) for lv in _edge_levels(cands, slots, graph, rate)]
+        if base is None:
+            base = next(
+                (k for k, lv in enumerate(levels) if _connectable(lv, len(cands[0]))),
+                len(levels) - 1,
+            )
+        edges, level = _relaxed_edges(levels, len(cands[0]), base)
+        result = best_sequence(slot_music, motion_int, edges, penalty)
         assert result is not None  # the last step allows every edge
-        steps = RELAX_STEPS[RELAX_STEPS.index(used) + 1 :]
+        used = max(level, default=base)
+        # what the variety rounds may loosen a banned slot's seams to, step by step
         looser = [
-            _pinned_edges(_edges(cands, slots, graph, pose, move, rate), fixed)
-            for pose, move in steps
+            [levels[max(level[j], step)][j] for j in range(len(edges))]
+            for step in range(1, len(RELAX_STEPS))
         ]
         result, bans = _vary(
             result, cands, slots, db, edges, slot_music, motion_int, fixed, looser, penalty
@@ -731,6 +774,7 @@ def synthesize(
         return result, used, bans, [cands[j][k] for j, k in enumerate(result.choice)]
 
     result, used, bans, chosen = solve()
+    first_step = used
     if repeat != "free":
         # a section that comes back dances what it danced the first time (module notes)
         mirror = repeat == "mirror" and _mirrorable(db)
@@ -746,7 +790,7 @@ def synthesize(
                 fixed.update((orig, k))
                 copied += 1
         if copied:
-            result, used, bans, chosen = solve()
+            result, used, bans, chosen = solve(first_step)
     timings["intensity"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -766,7 +810,7 @@ def synthesize(
     motion = plant_feet(motion)  # a standing foot does not slide (offline.motion.cleanup)
     timings["transitions"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
-    return Dance(motion, slots, chosen, seams, result.coefficient, used, timings, bans)
+    return Dance(motion, slots, chosen, seams, result.coefficient, RELAX_STEPS[used], timings, bans)
 
 
 def render(
