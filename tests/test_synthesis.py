@@ -211,6 +211,34 @@ def test_the_dance_skates_no_more_than_its_source_clips(
     assert plain > plain_own and plain > dance_ + 0.05, (plain, plain_own, dance_)
 
 
+SALSA_REPEAT = ROOT.parent / "shared" / "data" / "music" / "beats" / "mosey_along_redfarn.ogg"
+
+
+@pytest.mark.skipif(
+    not (SALSA.is_dir() and SALSA_REPEAT.is_file()),
+    reason="the shared CMU salsa takes or mosey_along_redfarn.ogg are not here",
+)
+def test_a_repeat_that_nothing_joins_is_freed_rather_than_joined_anyhow(tmp_path: Path) -> None:
+    """mosey_along_redfarn repeats its first section twice; no salsa piece of the slots
+    before the repeats joins their first piece, and those seams were let through for any
+    pair (hands 44-50 cm apart in a quarter second). The repeat's first slot is freed
+    instead: every seam meets the graph's thresholds, the rest of the repeat is danced."""
+    from offline.music import analyze_music
+    from offline.synthesis.synthesize import RELAX_STEPS, _section_copies
+
+    db = MotionDatabase.build(SALSA, cache_dir=tmp_path, progress=False)
+    song = analyze_music(SALSA_REPEAT)
+    made = synthesize(song, db, cache_dir=str(tmp_path))
+    assert made.relaxed != RELAX_STEPS[-1], made.relaxed
+    copies = _section_copies(song, made.slots)
+    same = sum(
+        (made.chosen[k].clip, round(made.chosen[k].start_s, 2))
+        == (made.chosen[o].clip, round(made.chosen[o].start_s, 2))
+        for k, o in copies.items()
+    )
+    assert len(copies) >= 6 and same >= len(copies) - 2, (same, len(copies))
+
+
 def test_only_the_seams_that_cannot_be_crossed_are_relaxed() -> None:
     """Three seams; at the strict step the second connects nothing the first reaches: it
     alone is loosened, the others keep the strict thresholds."""

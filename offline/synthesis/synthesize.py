@@ -12,13 +12,17 @@
    After the last beat the dance finishes into a standing pose and holds it
    (:func:`offline.synthesis.ending.close_dance`).
 
-When no connectable sequence exists (pins and repeated sections can cause it), the
-connectivity thresholds are relaxed step by step, as the paper's "re-evaluates the motion
-and music features under this constraint", but only on the seams that need it
-(:func:`_relaxed_edges`): the first seam, in order, that no sequence so far can cross is
-loosened until one can, and every other seam keeps the strict thresholds; the report says
-how far the loosest was relaxed. (Relaxing every seam of the song for one pinned slot let a
-repeated section's pieces join anything anywhere: one song's seam jerk went 0.5 -> 2.5.)
+When no connectable sequence exists, the connectivity thresholds are relaxed step by step,
+as the paper's "re-evaluates the motion and music features under this constraint": all
+seams together, to the strictest step at which the song connects, except a seam that no
+pair of its candidates crosses short of the last step (any pair), which is let through
+alone. Once repeated sections are fixed (below), the seams they cannot join are loosened
+one at a time (:func:`_relaxed_edges`), not the whole song; the free slots beside a
+repeat are offered what led into and out of it the first time (:func:`_add_leads`); and a
+repeat's end slot that still joins only with any pair is freed, its copy kept as one of
+its choices. The report says how far the loosest seam was relaxed. (Relaxing every seam for
+one fixed slot let chemistry_lab's pieces join anything anywhere: seam jerk 0.5 -> 2.5; a
+repeat that nothing joined blended hands 44-50 cm apart in a quarter second.)
 
 Repeated music, repeated dance (not in the paper, whose segments are matched one by one):
 when a section of the music comes back (the same label in
@@ -108,6 +112,9 @@ RELAX_STEPS: tuple[tuple[float, float], ...] = (
     (-1.0, 0.0),
 )
 """(pose, move) thresholds tried in turn when no connectable sequence exists."""
+MAX_FREED_ROUNDS: int = 4
+"""Most times the end slots of repeated sections are freed when nothing joins them (one
+slot per end each time)."""
 SKATING_WEIGHT: float = 0.1
 """Weight of the skating term of :func:`skating_penalty`, in units of Eq. 25's coefficient
 per unit of skating share over the whole dance. Measured with the 14 CMU salsa takes on the
@@ -254,19 +261,19 @@ def _edge_levels(
 
 
 def _relaxed_edges(
-    levels: list[list[np.ndarray]], n_first: int, base: int = 0
+    levels: list[list[np.ndarray]], n_first: int, base: int | Sequence[int] = 0
 ) -> tuple[list[np.ndarray], list[int]]:
     """Per seam, the strictest level of ``levels`` (from :func:`_edge_levels`), from step
-    ``base`` on, at which a connectable sequence exists, loosening seams one at a time in
-    order: the first seam that no sequence reaching it can cross is loosened until one can
-    (module notes).
+    ``base`` on (one for all seams, or one per seam), at which a connectable sequence
+    exists, loosening seams one at a time in order: the first seam that no sequence
+    reaching it can cross is loosened until one can (module notes).
 
     Returns
     -------
     (edges, level) : the edge matrix per seam, and the step of :data:`RELAX_STEPS` it is at.
     """
     n_seams = len(levels[0])
-    level = [base] * n_seams
+    level = [base] * n_seams if isinstance(base, int) else list(base)
     reach = np.ones(n_first, dtype=bool)
     for j in range(n_seams):
         while True:
@@ -402,6 +409,46 @@ def skating_penalty(
     share = dur / dur.sum()
     scale = SKATING_WEIGHT * float(np.sqrt(sum(float(np.exp(lm).mean()) for lm in log_m)))
     return [scale * share[j] * (skate[j] - (icpt + slope * log_m[j])) for j in range(len(cands))]
+
+
+def _add_leads(
+    cands: list[list[Candidate]],
+    slots: Sequence[Slot],
+    db: MotionDatabase,
+    k: int,
+    orig: int,
+    chosen: Sequence[Candidate],
+    fixed: set[int],
+    *,
+    mirror: bool,
+) -> None:
+    """Offer the free slots either side of a repeated section's fixed piece ``k`` (the
+    repeat of slot ``orig``) what led into and out of it the first time: the pieces
+    ``chosen`` for the slots either side of ``orig`` (they connect to it), and the piece's
+    own clip just before and after it (a continuation always connects), where they fit and
+    score on the beats as well as the slot's worst candidate. Without them the slot before
+    a repeat may have no candidate joining the fixed piece, and that seam is let through
+    for any pair (hands 44-50 cm apart, blended in a quarter second)."""
+    piece = cands[k][0]
+    for n, step in ((k - 1, -1), (k + 1, 1)):
+        if not 0 <= n < len(slots) or n in fixed or not cands[n]:
+            continue
+        offers = []
+        if 0 <= orig + step < len(chosen):
+            offers.append(_copy_candidate(chosen[orig + step], slots[n], db, mirror=mirror))
+        if step < 0:
+            start = piece.start_s - piece.stretch * slots[n].duration_s
+        else:
+            start = piece.start_s + piece.stretch * slots[k].duration_s
+        if start >= 0:
+            own = replace(piece, start_s=start)
+            offers.append(_copy_candidate(own, slots[n], db, mirror=False))
+        worst = min(c.score for c in cands[n])
+        for lead in offers:
+            if lead is None or lead.score < worst:
+                continue
+            if all(c.key != lead.key or c.mirrored != lead.mirrored for c in cands[n]):
+                cands[n].append(lead)
 
 
 def _pinned_edges(edges: list[np.ndarray], fixed: set[int]) -> list[np.ndarray]:
@@ -745,24 +792,40 @@ def synthesize(
     slot_music = np.array([seg_intensity[s.segment] for s in slots])
     rate = _HeadingRates(db)
 
-    def solve(base: int | None = None) -> tuple[MatchResult, int, int, list[Candidate]]:
+    def solve(
+        base: int | None = None,
+    ) -> tuple[MatchResult, int, int, list[Candidate], int, list[int]]:
         """Eq. 25 over the candidates (relaxing connectivity where it must), then variety.
 
-        ``base``: the step every seam starts from; None, the strictest at which the whole
-        song connects (the paper's relaxation). Seams that still cannot be crossed (a
-        repeated section's pieces, fixed) are loosened one by one beyond it."""
+        ``base`` None: the seams share the strictest step at which the song connects;
+        else every seam starts at step ``base`` and those that cannot be crossed are
+        loosened one by one (module notes). Also returns the step the seams shared and the
+        step of each seam."""
+        fresh = base is None
+        base = 0 if base is None else base
         motion_int = [np.array([c.intensity for c in cl]) for cl in cands]
         penalty = skating_penalty(cands, slots, db)
         levels = [_pinned_edges(lv, fixed) for lv in _edge_levels(cands, slots, graph, rate)]
-        if base is None:
-            base = next(
-                (k for k, lv in enumerate(levels) if _connectable(lv, len(cands[0]))),
-                len(levels) - 1,
-            )
-        edges, level = _relaxed_edges(levels, len(cands[0]), base)
+        last = len(levels) - 1
+        # a seam that no pair of its candidates crosses short of the last step (any pair)
+        # is let through alone; the others share the strictest step at which the song
+        # connects (the paper's rule, which gives Eq. 25 room) ...
+        alone = [last if not levels[last - 1][j].any() else 0 for j in range(len(slots) - 1)]
+        shared = next(
+            (
+                k
+                for k in range(base, last + 1)
+                if _connectable([levels[max(k, a)][j] for j, a in enumerate(alone)], len(cands[0]))
+            ),
+            last,
+        )
+        start = [max(shared, a) for a in alone] if fresh else [base] * len(alone)
+        # ... and, once repeated sections are fixed, their seams are loosened one by one
+        edges, level = _relaxed_edges(levels, len(cands[0]), start)
         result = best_sequence(slot_music, motion_int, edges, penalty)
         assert result is not None  # the last step allows every edge
-        used = max(level, default=base)
+        used = max(level, default=shared)
+        shared = shared if fresh else base
         # what the variety rounds may loosen a banned slot's seams to, step by step
         looser = [
             [levels[max(level[j], step)][j] for j in range(len(edges))]
@@ -771,26 +834,49 @@ def synthesize(
         result, bans = _vary(
             result, cands, slots, db, edges, slot_music, motion_int, fixed, looser, penalty
         )
-        return result, used, bans, [cands[j][k] for j, k in enumerate(result.choice)]
+        chosen = [cands[j][k] for j, k in enumerate(result.choice)]
+        return result, used, bans, chosen, shared, level
 
-    result, used, bans, chosen = solve()
-    first_step = used
+    result, used, bans, chosen, first_step, _ = solve()
     if repeat != "free":
         # a section that comes back dances what it danced the first time (module notes)
         mirror = repeat == "mirror" and _mirrorable(db)
-        copied = 0
+        copied: list[tuple[int, int]] = []
+        offered: dict[int, list[Candidate]] = {}  # a repeat's slot's own candidates
         for k, orig in _section_copies(music, slots).items():
             if k in fixed:
                 continue
             again = _copy_candidate(chosen[orig], slots[k], db, mirror=mirror)
             if again is not None:
                 # the first occurrence keeps what it danced, its repeat follows it
+                offered[k] = [*cands[k], again]
                 cands[orig] = [chosen[orig]]
                 cands[k] = [again]
                 fixed.update((orig, k))
-                copied += 1
+                copied.append((k, orig))
+        for k, orig in copied:
+            _add_leads(cands, slots, db, k, orig, chosen, fixed, mirror=mirror)
         if copied:
-            result, used, bans, chosen = solve(first_step)
+            result, used, bans, chosen, _, level = solve(first_step)
+            # a repeat's end slot that nothing free can join but with any pair at all is
+            # freed (its copy stays one of its choices) and the song solved again
+            for _ in range(MAX_FREED_ROUNDS):
+                last = len(RELAX_STEPS) - 1
+                freed = [
+                    k
+                    for k, _orig in copied
+                    if k in fixed
+                    and any(
+                        0 <= n < len(slots) and n not in fixed and level[min(k, n)] == last
+                        for n in (k - 1, k + 1)
+                    )
+                ]
+                if not freed:
+                    break
+                for k in freed:
+                    cands[k] = offered[k]
+                    fixed.discard(k)
+                result, used, bans, chosen, _, level = solve(first_step)
     timings["intensity"] = time.perf_counter() - t
 
     t = time.perf_counter()
