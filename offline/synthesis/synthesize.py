@@ -17,10 +17,11 @@ as the paper's "re-evaluates the motion and music features under this constraint
 seams together, to the strictest step at which the song connects, except a seam that no
 pair of its candidates crosses short of the last step (any pair), which is let through
 alone. Once repeated sections are fixed (below), the seams they cannot join are loosened
-one at a time (:func:`_relaxed_edges`), not the whole song; the free slots beside a
-repeat are offered what led into and out of it the first time (:func:`_add_leads`); and a
-repeat's end slot that still joins only with any pair is freed, its copy kept as one of
-its choices. The report says how far the loosest seam was relaxed. (Relaxing every seam for
+one at a time (:func:`_relaxed_edges`), not the whole song, and a repeat's end slot that
+still joins only with any pair is freed, its copy kept as one of its choices (offering the
+slots beside a repeat what led into and out of it the first time was tried: on the ten
+annotated pieces with the salsa takes one such piece scored on the beats, and none was
+chosen). The report says how far the loosest seam was relaxed. (Relaxing every seam for
 one fixed slot let chemistry_lab's pieces join anything anywhere: seam jerk 0.5 -> 2.5; a
 repeat that nothing joined blended hands 44-50 cm apart in a quarter second.)
 
@@ -409,46 +410,6 @@ def skating_penalty(
     share = dur / dur.sum()
     scale = SKATING_WEIGHT * float(np.sqrt(sum(float(np.exp(lm).mean()) for lm in log_m)))
     return [scale * share[j] * (skate[j] - (icpt + slope * log_m[j])) for j in range(len(cands))]
-
-
-def _add_leads(
-    cands: list[list[Candidate]],
-    slots: Sequence[Slot],
-    db: MotionDatabase,
-    k: int,
-    orig: int,
-    chosen: Sequence[Candidate],
-    fixed: set[int],
-    *,
-    mirror: bool,
-) -> None:
-    """Offer the free slots either side of a repeated section's fixed piece ``k`` (the
-    repeat of slot ``orig``) what led into and out of it the first time: the pieces
-    ``chosen`` for the slots either side of ``orig`` (they connect to it), and the piece's
-    own clip just before and after it (a continuation always connects), where they fit and
-    score on the beats as well as the slot's worst candidate. Without them the slot before
-    a repeat may have no candidate joining the fixed piece, and that seam is let through
-    for any pair (hands 44-50 cm apart, blended in a quarter second)."""
-    piece = cands[k][0]
-    for n, step in ((k - 1, -1), (k + 1, 1)):
-        if not 0 <= n < len(slots) or n in fixed or not cands[n]:
-            continue
-        offers = []
-        if 0 <= orig + step < len(chosen):
-            offers.append(_copy_candidate(chosen[orig + step], slots[n], db, mirror=mirror))
-        if step < 0:
-            start = piece.start_s - piece.stretch * slots[n].duration_s
-        else:
-            start = piece.start_s + piece.stretch * slots[k].duration_s
-        if start >= 0:
-            own = replace(piece, start_s=start)
-            offers.append(_copy_candidate(own, slots[n], db, mirror=False))
-        worst = min(c.score for c in cands[n])
-        for lead in offers:
-            if lead is None or lead.score < worst:
-                continue
-            if all(c.key != lead.key or c.mirrored != lead.mirrored for c in cands[n]):
-                cands[n].append(lead)
 
 
 def _pinned_edges(edges: list[np.ndarray], fixed: set[int]) -> list[np.ndarray]:
@@ -841,7 +802,7 @@ def synthesize(
     if repeat != "free":
         # a section that comes back dances what it danced the first time (module notes)
         mirror = repeat == "mirror" and _mirrorable(db)
-        copied: list[tuple[int, int]] = []
+        copied: list[int] = []
         offered: dict[int, list[Candidate]] = {}  # a repeat's slot's own candidates
         for k, orig in _section_copies(music, slots).items():
             if k in fixed:
@@ -853,9 +814,7 @@ def synthesize(
                 cands[orig] = [chosen[orig]]
                 cands[k] = [again]
                 fixed.update((orig, k))
-                copied.append((k, orig))
-        for k, orig in copied:
-            _add_leads(cands, slots, db, k, orig, chosen, fixed, mirror=mirror)
+                copied.append(k)
         if copied:
             result, used, bans, chosen, _, level = solve(first_step)
             # a repeat's end slot that nothing free can join but with any pair at all is
@@ -864,7 +823,7 @@ def synthesize(
                 last = len(RELAX_STEPS) - 1
                 freed = [
                     k
-                    for k, _orig in copied
+                    for k in copied
                     if k in fixed
                     and any(
                         0 <= n < len(slots) and n not in fixed and level[min(k, n)] == last
