@@ -120,9 +120,10 @@ SKATING_WEIGHT: float = 0.1
 """Weight of the skating term of :func:`skating_penalty`, in units of Eq. 25's coefficient
 per unit of skating share over the whole dance. Measured with the 14 CMU salsa takes on the
 10 annotated pieces (`benchmarks/synthesis.py`, 2026-12-25): 0 -> 0.1 takes the dance's foot
-skating 0.335 -> 0.287 (under the source clips' on 6 -> 10 of 10), Eq. 25 0.970 -> 0.967,
-beat alignment 0.565 -> 0.583, and the per-slot intensity correlation 0.703 -> 0.647 (the
-cost); 0.05: 9/10, 0.669; 0.07: 10/10, 0.664 (0.1 for a margin on other songs)."""
+skating 0.334 -> 0.285 (under the source clips' on 6 -> 10 of 10), Eq. 25 0.970 -> 0.967,
+beat alignment 0.568 -> 0.583, and the per-slot intensity correlation 0.702 -> 0.637 (the
+cost); 0.05: 9/10, 0.669; 0.07: 10/10, 0.663; 0.15: 10/10, 0.622 (0.1 for a margin on
+other songs)."""
 
 
 @dataclass(frozen=True)
