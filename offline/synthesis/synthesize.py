@@ -763,31 +763,34 @@ def synthesize(
         else every seam starts at step ``base`` and those that cannot be crossed are
         loosened one by one (module notes). Also returns the step the seams shared and the
         step of each seam."""
-        fresh = base is None
-        base = 0 if base is None else base
         motion_int = [np.array([c.intensity for c in cl]) for cl in cands]
         penalty = skating_penalty(cands, slots, db)
         levels = [_pinned_edges(lv, fixed) for lv in _edge_levels(cands, slots, graph, rate)]
-        last = len(levels) - 1
-        # a seam that no pair of its candidates crosses short of the last step (any pair)
-        # is let through alone; the others share the strictest step at which the song
-        # connects (the paper's rule, which gives Eq. 25 room) ...
-        alone = [last if not levels[last - 1][j].any() else 0 for j in range(len(slots) - 1)]
-        shared = next(
-            (
-                k
-                for k in range(base, last + 1)
-                if _connectable([levels[max(k, a)][j] for j, a in enumerate(alone)], len(cands[0]))
-            ),
-            last,
-        )
-        start = [max(shared, a) for a in alone] if fresh else [base] * len(alone)
+        if base is None:
+            last = len(levels) - 1
+            # a seam that no pair of its candidates crosses short of the last step (any
+            # pair) is let through alone; the others share the strictest step at which the
+            # song connects (the paper's rule, which gives Eq. 25 room) ...
+            alone = [last if not levels[last - 1][j].any() else 0 for j in range(len(slots) - 1)]
+            shared = next(
+                (
+                    k
+                    for k in range(last + 1)
+                    if _connectable(
+                        [levels[max(k, a)][j] for j, a in enumerate(alone)], len(cands[0])
+                    )
+                ),
+                last,
+            )
+            start = [max(shared, a) for a in alone]
+        else:
+            shared = base
+            start = [base] * (len(slots) - 1)
         # ... and, once repeated sections are fixed, their seams are loosened one by one
         edges, level = _relaxed_edges(levels, len(cands[0]), start)
         result = best_sequence(slot_music, motion_int, edges, penalty)
         assert result is not None  # the last step allows every edge
         used = max(level, default=shared)
-        shared = shared if fresh else base
         # what the variety rounds may loosen a banned slot's seams to, step by step
         looser = [
             [levels[max(level[j], step)][j] for j in range(len(edges))]
