@@ -240,11 +240,7 @@ def rhythm_scores(
 def span_intensity(clip: ClipAnalysis, start_s: float, stretch: float, span_s: float) -> float:
     """The :attr:`Candidate.intensity` of ``clip`` from ``start_s`` at ``stretch`` over
     ``span_s`` music seconds [rad / s]."""
-    f = clip.features
-    fps = clip.fps
-    a = int(np.floor(start_s * fps))
-    b = int(np.ceil((start_s + stretch * span_s) * fps)) + 1
-    values = f.instant_intensity[max(0, a) : min(f.instant_intensity.size, b)]
+    values = _span(clip.features.instant_intensity, clip.fps, start_s, stretch, span_s)
     mean = float(values.mean()) if values.size else 0.0
     return max(mean, 1e-6) * stretch  # s clip seconds per music second: s times as fast
 
@@ -254,14 +250,20 @@ def span_skating(clip: ClipAnalysis, start_s: float, stretch: float, span_s: flo
     ``stretch`` in which a foot on the floor slides, in [0, 1] (the frames
     :attr:`~offline.motion.database.ClipAnalysis.skating_frames` of the clip as captured:
     a stretch of at most 10 % is not re-measured); 0 for a rig without feet."""
-    frames = clip.skating_frames
-    if frames is None or frames.size == 0:
+    if clip.skating_frames is None:
         return 0.0
-    fps = clip.fps
+    values = _span(clip.skating_frames, clip.fps, start_s, stretch, span_s)
+    return float(values.mean()) if values.size else 0.0
+
+
+def _span(
+    per_frame: np.ndarray, fps: float, start_s: float, stretch: float, span_s: float
+) -> np.ndarray:
+    """The frames of a per-frame clip array that a piece from ``start_s`` over ``span_s``
+    music seconds at ``stretch`` plays (both ends included)."""
     a = int(np.floor(start_s * fps))
     b = int(np.ceil((start_s + stretch * span_s) * fps)) + 1
-    values = frames[max(0, a) : min(frames.size, b)]
-    return float(values.mean()) if values.size else 0.0
+    return per_frame[max(0, a) : min(per_frame.size, b)]
 
 
 def _content_key(clip: ClipAnalysis, cand: Candidate, span_s: float) -> tuple[object, ...]:
