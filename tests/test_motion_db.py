@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 from pathlib import Path
 
@@ -249,18 +248,9 @@ def test_move_name_joins_the_tempo_variants_of_a_move() -> None:
     assert move_name("bpm_test.bvh") == "bpm_test.bvh"  # no number: not a variant
 
 
-@pytest.mark.parametrize("method", ["fork", "spawn"])
-def test_a_pool_of_workers_builds_the_same_library(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, method: str
-) -> None:
-    """Clips not in the cache are analysed by worker processes, forked or spawned
-    (:func:`_start_method` decides); the library is the same."""
-    import multiprocessing
+def test_a_pool_of_workers_builds_the_same_library(tmp_path: Path) -> None:
+    """Clips not in the cache are analysed by worker processes; the library is the same."""
     import shutil
-
-    if method not in multiprocessing.get_all_start_methods():
-        pytest.skip(f"this platform cannot {method} processes")
-    monkeypatch.setattr(dbm, "_start_method", lambda: method)
 
     lib = tmp_path / "lib"
     lib.mkdir()
@@ -280,50 +270,6 @@ def test_a_pool_of_workers_builds_the_same_library(
     assert again.cached == 6 and again.analysed == 0
     with pytest.raises(ParameterError, match="workers=0"):
         MotionDatabase.build(lib, cache_dir=tmp_path / "c3", progress=False, workers=0)
-
-
-def test_workers_are_forked_only_where_nothing_could_hang_the_child(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    """Forked where this process runs one thread and holds no window, audio stream, GL
-    context or cluster client; spawned otherwise."""
-    import multiprocessing
-    import sys
-    import threading
-
-    if "fork" not in multiprocessing.get_all_start_methods():
-        pytest.skip("this platform cannot fork")
-    for name in dbm.FORK_UNSAFE_MODULES:
-        monkeypatch.delitem(sys.modules, name, raising=False)
-    if threading.active_count() > 1:
-        pytest.skip("the test runner itself runs threads here")
-    assert dbm._start_method() == "fork"
-    monkeypatch.setitem(sys.modules, "glfw", object())
-    assert dbm._start_method() == "spawn"
-    monkeypatch.delitem(sys.modules, "glfw")
-    stop = threading.Event()
-    other = threading.Thread(target=stop.wait)
-    other.start()
-    try:
-        assert dbm._start_method() == "spawn"
-    finally:
-        stop.set()
-        other.join()
-    assert dbm._start_method() == "fork"
-
-
-def test_the_build_bar_starts_no_thread() -> None:
-    """tqdm's monitor thread would make the workers spawned (a bar is made before them)."""
-    import threading
-
-    before = threading.active_count()
-    with open(os.devnull, "w") as sink:
-        bar = dbm._quiet_bar(total=3, disable=False, file=sink)
-        try:
-            bar.update(1)
-            assert threading.active_count() == before
-        finally:
-            bar.close()
 
 
 def test_a_pool_that_cannot_start_leaves_the_work_to_this_process(

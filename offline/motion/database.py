@@ -15,12 +15,10 @@ import hashlib
 import json
 import os
 import re
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -207,8 +205,7 @@ class MotionDatabase:
         """Analyse every clip under ``folder`` (recursively), using the cache where it can.
 
         Clips not in the cache are analysed by ``workers`` processes (default: every core),
-        this one and ``workers - 1`` more (:func:`_analyse_in_pool`; forked where that is
-        safe, else spawned: :func:`_start_method`), each writing
+        this one and ``workers - 1`` spawned ones (:func:`_analyse_in_pool`), each writing
         its cache entry; the cache stays the single source, and the library is the same,
         in the same order, whatever the number of workers.
 
@@ -251,6 +248,7 @@ class MotionDatabase:
                 f"no BVH or AMC files in {str(root)!r}; add some or pick another folder"
             )
         db = cls(folder=root, skipped=skipped)
+        from tqdm import tqdm
 
         if isinstance(workers, str):
             if not workers.startswith(DASK_SCHEMES):
@@ -282,9 +280,7 @@ class MotionDatabase:
         n_workers = min(
             len(todo), 1 if isinstance(workers, str) else workers or os.cpu_count() or 1
         )
-        # how workers start is judged before the bar exists (a bar can start a thread)
-        start = _start_method() if n_workers > 1 and not isinstance(workers, str) else "spawn"
-        bar = _quiet_bar(
+        bar = tqdm(
             total=len(todo),
             desc="analysing motions",
             unit="clip",
@@ -308,7 +304,6 @@ class MotionDatabase:
                     results,
                     n_workers - 1,
                     bar.update,
-                    start=start,
                 )
         for (rel, _, _), res in zip(jobs, results, strict=True):
             if isinstance(res, ClipAnalysis):
@@ -367,17 +362,6 @@ class MotionDatabase:
             "total_duration_s": round(self.total_duration_s, 3),
             "skipped": [{"file": f, "reason": r} for f, r in self.skipped],
         }
-
-
-def _quiet_bar(**kwargs: object) -> Any:
-    """A tqdm bar without tqdm's monitor thread (a thread would make the build's workers
-    spawned rather than forked: :func:`_start_method`)."""
-    from tqdm import tqdm
-
-    class QuietBar(tqdm):
-        monitor_interval = 0
-
-    return QuietBar(**kwargs)
 
 
 def _no_bar(progress: bool | None, n: int) -> bool | None:
@@ -516,19 +500,18 @@ def _analyse_in_pool(
     results: list[ClipAnalysis | str | None],
     helpers: int,
     done: Callable[[int], object],
-    *,
-    start: str = "spawn",
 ) -> None:
     """Run ``jobs`` on this process and ``helpers`` worker processes at once.
 
     The jobs are ordered biggest file first. This process takes them from the end while
-    the workers start and take them from the front; each worker has at most two waiting,
-    one near the end, so that the last jobs are short and nobody holds one that an idle
-    process could run. Results go into ``results[i]``; ``done(1)`` is called per finished
-    job. ``start`` is the multiprocessing start method (:func:`_start_method`): a forked
-    worker starts at once, a spawned one spends 0.2-0.3 s importing numpy and ``offline``
-    before its first clip. If no worker can start (a main module that spawn cannot import,
-    no processes allowed), this process does it all.
+    the workers start (a spawned worker spends 0.2-0.3 s importing numpy and ``offline``
+    before its first clip) and take them from the front; each worker has at most two
+    waiting, one near the end, so that the last jobs are short and nobody holds one that an
+    idle process could run. Results go into ``results[i]``; ``done(1)`` is called per
+    finished job. Workers are spawned, not
+    forked: the caller may hold a window, an audio stream, threads. If no worker can start
+    (a main module that spawn cannot import, no processes allowed), this process does it
+    all.
     """
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -546,7 +529,7 @@ def _analyse_in_pool(
             done(1)
 
     try:
-        with ProcessPoolExecutor(helpers, mp_context=multiprocessing.get_context(start)) as pool:
+        with ProcessPoolExecutor(helpers, mp_context=multiprocessing.get_context("spawn")) as pool:
             while queue or inflight:
                 # two jobs a worker while there are plenty, so that none waits for this
                 # process to hand out the next; one near the end, so that none is left
@@ -568,30 +551,6 @@ def _analyse_in_pool(
             if results[i] is None:
                 results[i] = _analyse_job(job)
                 done(1)
-
-
-FORK_UNSAFE_MODULES: tuple[str, ...] = ("sounddevice", "glfw", "moderngl", "distributed")
-"""Modules whose presence means this process may hold an audio stream, a window, a GL
-context or a cluster client: its workers are spawned, never forked."""
-
-
-def _start_method() -> str:
-    """How the library build's workers start: ``"fork"`` where the platform forks and this
-    process runs one thread and has imported none of :data:`FORK_UNSAFE_MODULES` (a forked
-    worker starts with numpy and ``offline`` already imported: the 14 CMU salsa takes build
-    1.72x faster on two processes than on one, against 1.47x spawned, median of 8
-    interleaved builds, 2026-12-25); else ``"spawn"`` (a window, an audio stream or another
-    thread could hold a lock the child would wait on forever)."""
-    import multiprocessing
-    import threading
-
-    if (
-        "fork" in multiprocessing.get_all_start_methods()
-        and threading.active_count() == 1
-        and not any(m in sys.modules for m in FORK_UNSAFE_MODULES)
-    ):
-        return "fork"
-    return "spawn"
 
 
 def _file_size(path: Path) -> int:
