@@ -823,8 +823,8 @@ def synthesize(
             result, used, bans, chosen, _, level = solve(first_step)
             # a repeat's end slot that nothing free can join but with any pair at all is
             # freed (its copy stays one of its choices) and the song solved again
+            last = len(RELAX_STEPS) - 1
             for _ in range(MAX_FREED_ROUNDS):
-                last = len(RELAX_STEPS) - 1
                 freed = [
                     k
                     for k in copied
